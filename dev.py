@@ -1,0 +1,180 @@
+#!/usr/bin/env python3
+"""Developer entry point of flex_deploy_sim: ``python3 dev.py run`` and ``python3 dev.py test``.
+
+Both commands first make sure the environment is ready (standard library only, Python 3.11):
+
+1. create the virtual environment ``.venv`` inside the checkout if it is missing;
+2. ``pip install -r requirements.txt`` when requirements.txt changed since the last successful
+   install (its sha256 is kept in ``.venv/.requirements.sha256``);
+3. make the checkout importable from the venv (a ``.pth`` file in its site-packages);
+4. set ``AMENT_PREFIX_PATH`` to the venv prefix for child processes, so that
+   ``ament_index_python`` finds the ROS 2 packages installed from wheels.
+
+Then ``run`` runs the main job (:func:`main_job`) and ``test`` runs the test suite with pytest
+(extra arguments are passed to pytest); the exit code is the job's.
+"""
+
+import argparse
+import hashlib
+import os
+from pathlib import Path
+import subprocess
+import sys
+import venv
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / '.venv'
+REQUIREMENTS = ROOT / 'requirements.txt'
+STAMP = VENV / '.requirements.sha256'
+PTH_NAME = 'flex_deploy_sim_checkout.pth'
+EXPECTED_PYTHON = (3, 11)
+
+
+def say(message):
+    """Print a progress line of dev.py."""
+    print(f'[dev.py] {message}', flush=True)
+
+
+def venv_python_path():
+    """Return the path of the venv's Python interpreter."""
+    if os.name == 'nt':
+        return VENV / 'Scripts' / 'python.exe'
+    return VENV / 'bin' / 'python'
+
+
+def run_checked(cmd, **kwargs):
+    """Run ``cmd`` (printing it) and raise SystemExit with its code if it fails."""
+    say('$ ' + ' '.join(str(part) for part in cmd))
+    result = subprocess.run([str(part) for part in cmd], **kwargs)
+    if result.returncode != 0:
+        say(f'command failed with exit code {result.returncode}')
+        raise SystemExit(result.returncode)
+    return result
+
+
+def ensure_venv():
+    """Create ``.venv`` (with pip) if it does not exist or has no interpreter."""
+    if venv_python_path().exists():
+        say(f'virtual environment: {VENV} (exists)')
+        return
+    if sys.version_info[:2] != EXPECTED_PYTHON:
+        say('warning: requirements.txt is pinned for Python %d.%d, this is %d.%d'
+            % (EXPECTED_PYTHON + sys.version_info[:2]))
+    say(f'creating virtual environment {VENV} with {sys.executable}')
+    venv.EnvBuilder(with_pip=True, clear=VENV.exists()).create(str(VENV))
+    STAMP.unlink(missing_ok=True)
+
+
+def requirements_digest():
+    """Return the sha256 (hex) of requirements.txt."""
+    return hashlib.sha256(REQUIREMENTS.read_bytes()).hexdigest()
+
+
+def ensure_requirements(env):
+    """Install requirements.txt into the venv unless it is unchanged since the last install."""
+    digest = requirements_digest()
+    if STAMP.exists() and STAMP.read_text().strip() == digest:
+        say('requirements.txt unchanged since the last install: skipping pip')
+        return
+    say('installing requirements.txt into the virtual environment')
+    run_checked([venv_python_path(), '-m', 'pip', 'install', '--disable-pip-version-check',
+                 '-r', REQUIREMENTS], env=env, cwd=ROOT)
+    STAMP.write_text(digest + '\n')
+    say(f'recorded requirements.txt sha256 in {STAMP.relative_to(ROOT)}')
+
+
+def site_packages(env):
+    """Return the venv's site-packages directory (purelib)."""
+    out = subprocess.run(
+        [str(venv_python_path()), '-c', 'import sysconfig; print(sysconfig.get_path("purelib"))'],
+        env=env, check=True, capture_output=True, text=True).stdout
+    return Path(out.strip().splitlines()[-1])
+
+
+def ensure_importable(env):
+    """Make the checkout importable from the venv through a ``.pth`` file (idempotent)."""
+    pth = site_packages(env) / PTH_NAME
+    content = f'{ROOT}\n'
+    if pth.exists() and pth.read_text() == content:
+        say(f'checkout importable from the venv ({pth.name} present)')
+        return
+    pth.write_text(content)
+    say(f'wrote {pth} -> {ROOT}')
+
+
+def child_env():
+    """Return the environment for child processes: AMENT_PREFIX_PATH is the venv prefix."""
+    env = dict(os.environ)
+    env['AMENT_PREFIX_PATH'] = str(VENV)
+    env.pop('VIRTUAL_ENV', None)
+    if env.pop('PYTHONPATH', None) is not None:
+        say('ignoring PYTHONPATH of the calling shell (a sourced ROS install would mix '
+            'Python versions)')
+    return env
+
+
+def ensure_environment():
+    """Prepare the venv and return the environment for child processes."""
+    if not REQUIREMENTS.is_file():
+        say(f'missing {REQUIREMENTS}')
+        raise SystemExit(1)
+    env = child_env()
+    ensure_venv()
+    ensure_requirements(env)
+    ensure_importable(env)
+    say(f'AMENT_PREFIX_PATH={env["AMENT_PREFIX_PATH"]}')
+    return env
+
+
+def main_job(venv_python, env):
+    """Run the main job with ``venv_python`` in ``env``; return its exit code.
+
+    For now: the batch command's ``info``. The simulation node (run the default scenario to
+    its end, record an MCAP file, print where it went and a summary) arrives with issue 4.
+    """
+    say('main job: python -m flex_deploy_sim info')
+    result = subprocess.run([str(venv_python), '-m', 'flex_deploy_sim', 'info'],
+                            env=env, cwd=ROOT)
+    if result.returncode != 0:
+        return result.returncode
+    say('the simulation node (default scenario to its end, MCAP recording and summary) '
+        'arrives with issue 4; until then `run` shows the package info above')
+    return 0
+
+
+def run_tests(venv_python, env, extra):
+    """Run pytest (on ``test/`` unless ``extra`` names test paths); return its exit code."""
+    extra = list(extra)
+    names_paths = any(not arg.startswith('-') and (ROOT / arg.split('::')[0]).exists()
+                      for arg in extra)
+    cmd = [str(venv_python), '-m', 'pytest', '-q'] + ([] if names_paths else ['test']) + extra
+    say('$ ' + ' '.join(cmd))
+    return subprocess.run(cmd, env=env, cwd=ROOT).returncode
+
+
+def main(argv=None):
+    """Parse the command line and run ``run`` or ``test``; return the exit code."""
+    parser = argparse.ArgumentParser(
+        prog='python3 dev.py',
+        description='Set up the venv in .venv and run the main job or the test suite.')
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    sub.required = True
+    sub.add_parser('run', help='set up the environment and run the main job')
+    sub.add_parser('test', help='set up the environment and run the test suite; the '
+                                'arguments after "test" go to pytest unchanged')
+    argv = list(sys.argv[1:] if argv is None else argv)
+    pytest_args = []
+    if argv[:1] == ['test']:
+        argv, pytest_args = argv[:1], argv[1:]
+    args = parser.parse_args(argv)
+    env = ensure_environment()
+    if args.command == 'run':
+        code = main_job(venv_python_path(), env)
+    else:
+        code = run_tests(venv_python_path(), env, pytest_args)
+    say(f'{args.command} finished with exit code {code}')
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

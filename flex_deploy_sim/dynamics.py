@@ -1,0 +1,380 @@
+"""Kinematics, residuals and tangents of the semi-discrete equations of motion.
+
+Everything here is a function of ``(model, inputs, state-like arrays)`` and returns arrays;
+nothing is cached between calls.
+
+Symbols (per physical node, P nodes): ``x`` position [m] in N, ``R = dcm_NS`` rotation,
+``v`` velocity [m/s] in N, ``W`` material angular velocity [rad/s] (``R^T dR/dt = skew(W)``),
+``a`` acceleration [m/s^2] in N, ``A = dW/dt`` material angular acceleration [rad/s^2].
+``r_x`` force residual [N] in N, ``r_m`` moment residual [N m] in N (spatial).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from flex_deploy_sim import beam
+from flex_deploy_sim.model import rigid_chain
+from flex_deploy_sim.rotations import exp_so3, log_so3, skew
+
+I3 = np.eye(3)
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """Time-dependent inputs of a step: what the schedules and commands prescribe.
+
+    Attributes:
+        hinge_schedules: one object per hinge with ``evaluate(t) -> (angle, rate, accel)``.
+        hub_schedule: the hub rotation schedule when the hub rotation is prescribed, else None.
+    """
+
+    hinge_schedules: tuple
+    hub_schedule: object = None
+
+    def hinge_motion(self, t):
+        """Hinge angles, rates and accelerations at ``t``, each shape (n_hinges,)."""
+        n = len(self.hinge_schedules)
+        out = np.zeros((3, n))
+        for k, s in enumerate(self.hinge_schedules):
+            out[:, k] = s.evaluate(t)
+        return out[0], out[1], out[2]
+
+
+@dataclass(frozen=True)
+class SlaveMaps:
+    """The map of every physical node onto its master at one instant (see ``model``)."""
+
+    d: np.ndarray
+    dd: np.ndarray
+    ddd: np.ndarray
+    Q: np.ndarray
+    WQ: np.ndarray
+    AQ: np.ndarray
+
+
+def slave_maps(model, inputs, t):
+    """Evaluate the slave maps at time ``t`` [s] (offsets in the master's frame)."""
+    th, th_d, th_dd = inputs.hinge_motion(t)
+    if model.rigid:
+        d, dd, ddd, Q, W, A = rigid_chain(model, th, th_d, th_dd)
+        return SlaveMaps(d, dd, ddd, Q, W, A)
+    P = model.n_nodes
+    Q = model.Q_static.copy()
+    WQ = np.zeros((P, 3))
+    AQ = np.zeros((P, 3))
+    for k, h in enumerate(model.hinges):
+        p = h.outer_root
+        Q[p] = exp_so3(h.axis_S * (h.offset + th[k]))
+        WQ[p] = th_d[k] * h.axis_S
+        AQ[p] = th_dd[k] * h.axis_S
+    zeros = np.zeros((P, 3))
+    return SlaveMaps(model.d_static, zeros, zeros, Q, WQ, AQ)
+
+
+def hub_prescribed(model, inputs, t):
+    """Prescribed hub rotation ``(dcm_NB, W, A)`` at ``t`` (material rate about its axis)."""
+    th, th_d, th_dd = inputs.hub_schedule.evaluate(t)
+    a = model.hub_axis_B
+    return model.R0[0] @ exp_so3(a * th), th_d * a, th_dd * a
+
+
+def physical_kinematics(model, maps, x, R, v, W, a, A):
+    """Positions, rotations and their rates of every node from the masters' values.
+
+    The master entries of the (P, ...) input arrays are used; the returned arrays hold every
+    node. Slave rates follow the rigid map exactly:
+    ``v_p = v_m + w x r + R_m dd``,
+    ``a_p = a_m + alpha x r + w x (w x r) + 2 w x R_m dd + R_m ddd``,
+    ``W_p = Q^T W_m + W_Q``, ``A_p = Q^T A_m - W_Q x (Q^T W_m) + A_Q`` (the cross term of
+    FORMULATION.md's hinge section).
+
+    Returns:
+        ``(x, R, v, W, a, A, arm)`` with ``arm = R_m d`` [m], each shape (P, 3) or (P, 3, 3).
+    """
+    m = model.master
+    Rm = R[m]
+    arm = np.einsum('pij,pj->pi', Rm, maps.d)
+    dd_N = np.einsum('pij,pj->pi', Rm, maps.dd)
+    ddd_N = np.einsum('pij,pj->pi', Rm, maps.ddd)
+    w = np.einsum('pij,pj->pi', Rm, W[m])
+    alpha = np.einsum('pij,pj->pi', Rm, A[m])
+    xp = x[m] + arm
+    Rp = Rm @ maps.Q
+    vp = v[m] + np.cross(w, arm) + dd_N
+    ap = (a[m] + np.cross(alpha, arm) + np.cross(w, np.cross(w, arm))
+          + 2.0 * np.cross(w, dd_N) + ddd_N)
+    QT = np.swapaxes(maps.Q, 1, 2)
+    Wm_p = np.einsum('pij,pj->pi', QT, W[m])
+    Wp = Wm_p + maps.WQ
+    Ap = np.einsum('pij,pj->pi', QT, A[m]) - np.cross(maps.WQ, Wm_p) + maps.AQ
+    return xp, Rp, vp, Wp, ap, Ap, arm
+
+
+def mid_rotation(R0, R1):
+    """Rotation halfway along the geodesic from ``R0`` to ``R1``, shape (..., 3, 3)."""
+    Theta = log_so3(np.swapaxes(R0, -1, -2) @ R1)
+    return R0 @ exp_so3(0.5 * Theta)
+
+
+def scatter_nodes(model, fe):
+    """Add element nodal vectors (n_el, 3, 3) into node vectors (P, 3)."""
+    out = np.zeros((model.n_nodes, 3))
+    np.add.at(out, model.elements, fe)
+    return out
+
+
+def external_loads(model, t, x, R):
+    """Return the applied forces and moments on every node at ``t`` (both (P, 3), N frame).
+
+    Includes the scenario's loads and, in orbit, the gravity gradient on every mass element
+    about the orbiting centre of mass (FORMULATION.md "Orbit and gravity gradient"):
+    ``f = -n^2 M (x - 3 e_R (e_R . x))`` with the consistent mass, and on the rotary inertia
+    ``m = 3 n^2 e_R x (J_N e_R)``, with the radial direction ``e_R(t)`` turning at ``n``.
+    """
+    P = model.n_nodes
+    f = np.zeros((P, 3))
+    mom = np.zeros((P, 3))
+    for load in model.scenario.loads:
+        p = _load_node(model, load)
+        scale = load.time_function.evaluate(t)[0]
+        if scale == 0.0:
+            continue
+        if load.frame == 'N':
+            Rf = I3
+        elif load.frame == 'B':
+            Rf = R[0]
+        else:
+            Rf = R[p]
+        f[p] += scale * (Rf @ load.force)
+        mom[p] += scale * (Rf @ load.moment)
+    orbit = model.scenario.orbit
+    if orbit is not None and orbit.gravity_gradient:
+        n = orbit.mean_motion
+        e = radial_direction(orbit, t)
+        Mx = model.mass_nodes @ x
+        f -= n * n * (Mx - 3.0 * np.outer(Mx @ e, e))
+        J_N = R @ model.J_nodes @ np.swapaxes(R, 1, 2)
+        Je = J_N @ e
+        mom += 3.0 * n * n * np.cross(e, Je)
+    return f, mom
+
+
+def radial_direction(orbit, t):
+    """Return the radial unit vector ``e_R`` in N at ``t`` (N: x radial at t = 0)."""
+    n = orbit.mean_motion
+    return np.array([np.cos(n * t), np.sin(n * t), 0.0])
+
+
+def _load_node(model, load):
+    if load.target == 'hub':
+        return 0
+    return int(model.bar_nodes[load.bar_index][load.node_index])
+
+
+def internal_forces(model, x, R):
+    """Return internal node forces, moments (P, 3) and strain energy [J] at a configuration."""
+    if model.rigid or model.elements.size == 0:
+        P = model.n_nodes
+        return np.zeros((P, 3)), np.zeros((P, 3)), 0.0
+    f, m, energy = beam.internal_forces(model.ref, x[model.elements], R[model.elements])
+    return scatter_nodes(model, f), scatter_nodes(model, m), float(np.sum(energy))
+
+
+def internal_forces_averaged(model, strains0, x0, R0, x1, R1):
+    """Return the internal forces of the momentum-conserving midpoint scheme.
+
+    The stress resultants come from the average of the strains at both ends of the step,
+    ``N = C_N (Gamma_n + Gamma_n+1) / 2``, ``M = C_M (K_n + K_n+1) / 2``, and act through the
+    geometry of the midpoint configuration (``x`` averaged, rotations halfway along their
+    geodesic); after Simo, Tarnow & Doblare (1995). The internal forces then satisfy
+    ``sum f = 0`` and ``sum (x_mid x f + m) = 0`` exactly, so the scheme conserves linear and
+    angular momentum.
+
+    Returns:
+        ``(f, m, strains1)``: node forces and moments (P, 3) and the strains at the end.
+    """
+    P = model.n_nodes
+    if model.rigid or model.elements.size == 0:
+        return np.zeros((P, 3)), np.zeros((P, 3)), None
+    el = model.elements
+    ref = model.ref
+    s1 = beam.strains(ref, x1[el], R1[el])
+    xm = 0.5 * (x0 + x1)
+    Rm = mid_rotation(R0, R1)
+    sm = beam.strains(ref, xm[el], Rm[el])
+    N_mat = _c(ref.C_N) * 0.5 * (strains0.Gamma + s1.Gamma)
+    M_mat = _c(ref.C_M) * 0.5 * (strains0.K + s1.K)
+    f, m = beam.nodal_forces(ref, sm.R_gp, sm.dx_ds, N_mat, M_mat)
+    return scatter_nodes(model, f), scatter_nodes(model, m), s1
+
+
+def _averaged_element_forces(ref, Gamma0, K0, x0e, R0e, x1e, R1e):
+    """Stacked element forces ``[f_1, m_1, ..., m_3]`` (n_el, 18) of the midpoint scheme."""
+    s1 = beam.strains(ref, x1e, R1e)
+    sm = beam.strains(ref, 0.5 * (x0e + x1e), mid_rotation(R0e, R1e))
+    N_mat = _c(ref.C_N) * 0.5 * (Gamma0 + s1.Gamma)
+    M_mat = _c(ref.C_M) * 0.5 * (K0 + s1.K)
+    f, m = beam.nodal_forces(ref, sm.R_gp, sm.dx_ds, N_mat, M_mat)
+    return np.concatenate([f, m], axis=-1).reshape(f.shape[0], 18)
+
+
+def averaged_tangent(model, strains0, x0, R0, x1, R1):
+    """Element tangents (n_el, 18, 18) of the midpoint internal forces w.r.t. the end state.
+
+    Central differences batched like ``beam.tangent``, of the very function the residual
+    uses (``internal_forces_averaged``), so Newton converges quadratically also when the
+    configuration turns a lot within a step.
+    """
+    el = model.elements
+    ref = model.ref
+    n_el = el.shape[0]
+    h = np.zeros((n_el, 3, 6))
+    h[:, :, :3] = beam.FD_STEP_TRANSLATION * ref.length[:, None, None]
+    h[:, :, 3:] = beam.FD_STEP_ROTATION
+    h = h.reshape(n_el, 18)
+    du = np.zeros((18, n_el, 18))
+    du[np.arange(18), :, np.arange(18)] = h.T
+    du = du.reshape(18 * n_el, 3, 6)
+    big = beam._tile(ref, 18)
+
+    def rep(a):
+        return np.concatenate([a] * 18, axis=0)
+
+    G0, K0 = rep(strains0.Gamma), rep(strains0.K)
+    x0b, R0b, x1b, R1b = rep(x0[el]), rep(R0[el]), rep(x1[el]), rep(R1[el])
+    r_p = _averaged_element_forces(big, G0, K0, x0b, R0b, *beam.perturb(x1b, R1b, du))
+    r_m = _averaged_element_forces(big, G0, K0, x0b, R0b, *beam.perturb(x1b, R1b, -du))
+    d = (r_p - r_m).reshape(18, n_el, 18) / (2.0 * h.T[:, :, None])
+    return np.transpose(d, (1, 2, 0))
+
+
+def _c(C):
+    C = np.asarray(C)
+    return C[:, None, :] if C.ndim == 2 else C
+
+
+def element_strains(model, x, R):
+    """Strains of every element at a configuration (``beam.Strains``), or None if rigid."""
+    if model.rigid or model.elements.size == 0:
+        return None
+    return beam.strains(model.ref, x[model.elements], R[model.elements])
+
+
+def strain_energy(model, strains):
+    """Strain energy [J] from element strains (0 for the rigid model)."""
+    if strains is None:
+        return 0.0
+    ref = model.ref
+    dens = (_c(ref.C_N) * strains.Gamma ** 2).sum(-1) + (_c(ref.C_M) * strains.K ** 2).sum(-1)
+    return float(0.5 * np.sum(dens * ref.jac * ref.weights))
+
+
+def map_to_masters(model, r_x, r_m, arm):
+    """Map physical node residuals onto the free master dofs (virtual work of the map).
+
+    ``f_m += r_x,p``, ``m_m += r_m,p + arm_p x r_x,p``; returns the reduced vector (n_free,).
+    """
+    P = model.n_nodes
+    out = np.zeros((P, 6))
+    np.add.at(out[:, :3], model.master, r_x)
+    np.add.at(out[:, 3:], model.master, r_m + np.cross(arm, r_x))
+    return out.ravel()[model.free_dofs]
+
+
+def map_matrix(model, arm):
+    """Sparse map T (6P, n_free) from free master increments to physical increments."""
+    P = model.n_nodes
+    m = model.master
+    p_idx = np.arange(P)
+    rows, cols, vals = [], [], []
+    for i in range(3):
+        rows += [6 * p_idx + i, 6 * p_idx + 3 + i]
+        cols += [6 * m + i, 6 * m + 3 + i]
+        vals += [np.ones(P), np.ones(P)]
+    S = skew(arm)
+    for i in range(3):
+        for j in range(3):
+            rows.append(6 * p_idx + i)
+            cols.append(6 * m + 3 + j)
+            vals.append(-S[:, i, j])
+    rows = np.concatenate(rows)
+    cols = np.concatenate(cols)
+    vals = np.concatenate(vals)
+    T = sp.csc_matrix(sp.coo_matrix((vals, (rows, cols)), shape=(6 * P, 6 * P)))
+    return T[:, model.free_dofs]
+
+
+def physical_tangent(model, x, R, c_K, c_M, t=None, r_x=None, arm=None, c_arm=1.0,
+                     K_e=None, rot_blocks=None):
+    """Sparse physical tangent (6P, 6P): stiffness x ``c_K`` + mass x ``c_M`` (+ map term).
+
+    Args:
+        x, R: configuration at which the element tangents are taken.
+        c_K: factor of the stiffness (1 for the trapezoidal rule, 1/2 for the midpoint).
+        c_M: factor of the mass (4/dt^2 trapezoidal, 2/dt^2 midpoint).
+        t: time, for the gravity-gradient stiffness.
+        r_x, arm, c_arm: slave force residuals and lever arms for the geometric term of the
+            clamp offset, ``skew(r_x) skew(arm)`` on the master's rotation block.
+        K_e: element tangents to use instead of ``c_K`` times ``beam.tangent`` at (x, R).
+        rot_blocks: (P, 3, 3) rotational inertia blocks replacing ``c_M R J R^T``.
+    """
+    P = model.n_nodes
+    rows, cols, vals = [], [], []
+    if not model.rigid and model.elements.size and (c_K != 0.0 or K_e is not None):
+        if K_e is None:
+            K_e = c_K * beam.tangent(model.ref, x[model.elements], R[model.elements])
+        ed = model.elem_dofs
+        rows.append(np.repeat(ed, 18, axis=1).ravel())
+        cols.append(np.tile(ed, (1, 18)).ravel())
+        vals.append(K_e.ravel())
+    mr, mc, mv = model.mass_rows, model.mass_cols, model.mass_vals
+    if c_M != 0.0:
+        for i in range(3):
+            rows.append(6 * mr + i)
+            cols.append(6 * mc + i)
+            vals.append(c_M * mv)
+        if rot_blocks is None:
+            rot_blocks = c_M * (R @ model.J_nodes @ np.swapaxes(R, 1, 2))
+        pi = np.arange(P)
+        for i in range(3):
+            for j in range(3):
+                rows.append(6 * pi + 3 + i)
+                cols.append(6 * pi + 3 + j)
+                vals.append(rot_blocks[:, i, j])
+    orbit = model.scenario.orbit
+    if orbit is not None and orbit.gravity_gradient and c_K != 0.0:
+        n = orbit.mean_motion
+        e = radial_direction(orbit, t)
+        G = n * n * (I3 - 3.0 * np.outer(e, e))
+        for i in range(3):
+            for j in range(3):
+                rows.append(6 * mr + i)
+                cols.append(6 * mc + j)
+                vals.append(c_K * G[i, j] * mv)
+    if r_x is not None and arm is not None:
+        G = c_arm * skew(r_x) @ skew(arm)
+        m = model.master
+        for i in range(3):
+            for j in range(3):
+                rows.append(6 * m + 3 + i)
+                cols.append(6 * m + 3 + j)
+                vals.append(G[:, i, j])
+    K = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(6 * P, 6 * P))
+    return K.tocsc()
+
+
+def inertia_trapezoidal(model, R, W, a, A):
+    """Inertia forces ``M a`` and spatial moments ``R (J A + W x J W)``, each (P, 3)."""
+    f = model.mass_nodes @ a
+    JW = np.einsum('pij,pj->pi', model.J_nodes, W)
+    JA = np.einsum('pij,pj->pi', model.J_nodes, A)
+    m = np.einsum('pij,pj->pi', R, JA + np.cross(W, JW))
+    return f, m
+
+
+def spatial_angular_momentum(model, R, W):
+    """Spatial angular momentum of each node's rotary inertia ``R J W`` (P, 3) [N m s]."""
+    return np.einsum('pij,pj->pi', R, np.einsum('pij,pj->pi', model.J_nodes, W))

@@ -1,0 +1,389 @@
+"""Time integrators with one contract: ``step(state, dt, inputs) -> (state | None, report)``.
+
+Two schemes, chosen by ``solver.scheme``:
+
+``trapezoidal``
+    The seed report's scheme (Part II eqs. 3.6 to 3.16): Newmark with beta = 1/4,
+    gamma = 1/2, solved by Newton-Raphson, predictors 3.15 and 3.16, and the report's relative
+    increment test (``solver.convergence: increment``, ``Lambda = solver.increment_tol``) or a
+    residual test. Rotations use its Lie-group form (Simo & Vu-Quoc 1988): the material
+    increment ``Theta = log(R_n^T R_n+1) = dt W_n + dt^2/4 (A_n + A_n+1)``. The equations
+    hold at ``t_n+1``. Conserves momentum only to O(dt^2).
+
+``midpoint``
+    A momentum-conserving implicit midpoint scheme: ``x_n+1 - x_n = dt (v_n + v_n+1)/2``,
+    ``M (v_n+1 - v_n)/dt + f_int = f_ext`` with the internal forces of averaged strains acting
+    through the midpoint geometry (``dynamics.internal_forces_averaged``) and each node's spin
+    balance written in spatial angular momentum, ``(R J W)_n+1 - (R J W)_n = dt m``. Linear
+    and angular momentum are conserved to the Newton tolerance whenever no external load acts
+    and no clamp offset is present; energy stays bounded where the trapezoidal rule blows up.
+
+A step whose Newton iteration fails is retried as 2, 4, ... substeps (``max_step_cuts``
+halvings); if that fails too the step returns ``(None, report)`` and the caller raises.
+The schedules' rates and accelerations enter at the instants where the equations hold, inside
+each iteration (never sampled once per step).
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse.linalg as spla
+
+from flex_deploy_sim import dynamics as dyn
+from flex_deploy_sim.newton import Evaluation, newton_solve
+from flex_deploy_sim.rotations import exp_so3, log_so3, skew
+
+
+@dataclass(frozen=True)
+class State:
+    """The state at one instant; replaced, never mutated.
+
+    Attributes:
+        t: time [s].
+        x, R, v, W, a, A: node arrays (P, 3) / (P, 3, 3), see ``dynamics``.
+        strains: element strains at ``t`` (``beam.Strains``) or None for the rigid model.
+        hub_angle: unwrapped rotation of node 0 about the deployment axis since t = 0 [rad].
+        reaction_x, reaction_m: physical node residuals of the converged step (P, 3) [N, N m]
+            (inertia + internal - applied): on a slave node, the force the constraint applies.
+        arm_origin: node positions (P, 3) [m] at which those residuals act.
+        step_index: number of steps taken since the initial state.
+    """
+
+    t: float
+    x: np.ndarray
+    R: np.ndarray
+    v: np.ndarray
+    W: np.ndarray
+    a: np.ndarray
+    A: np.ndarray
+    strains: object
+    hub_angle: float
+    reaction_x: np.ndarray
+    reaction_m: np.ndarray
+    arm_origin: np.ndarray
+    step_index: int = 0
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """What one ``step`` call did.
+
+    Attributes:
+        converged: True when the returned state is valid.
+        t: the time the step started from [s]; dt: the step requested [s].
+        iterations: Newton iterations summed over substeps.
+        step_cuts: number of halvings used (0 = the step went through at once).
+        residual_norms: residual history of the last attempt of every substep.
+        reason: a short explanation when not converged.
+    """
+
+    converged: bool
+    t: float
+    dt: float
+    iterations: int
+    step_cuts: int
+    residual_norms: tuple
+    reason: str = ''
+
+
+def _freeze(*arrays):
+    for a in arrays:
+        if isinstance(a, np.ndarray):
+            a.setflags(write=False)
+
+
+def _solve_dense_or_sparse(K):
+    n = K.shape[0]
+    if n <= 400:
+        return lambda r: sla.solve(K.toarray(), r, check_finite=False)
+    lu = spla.splu(K.tocsc())
+    return lu.solve
+
+
+class Stepper:
+    """Common machinery of the two schemes (see the module docstring)."""
+
+    def __init__(self, model, settings):
+        self.model = model
+        self.settings = settings
+        self.scheme = settings.scheme
+        masters = model.is_master.copy()
+        self.rot_free = masters.copy()
+        if model.hub_rotation_prescribed:
+            self.rot_free[0] = False
+        self.tr_free = masters.copy()
+        if model.hub_translation_fixed:
+            self.tr_free[0] = False
+        self.L = max(model.L_char, 1e-12)
+        dof_scale = np.ones((model.n_nodes, 6))
+        dof_scale[:, 3:] = 1.0 / self.L
+        self.res_weights = dof_scale.ravel()[model.free_dofs]
+        # Round-off floor of the residual: the strains carry an error of order eps, so the
+        # internal forces one of eps * EA per node; a tolerance below it can never be met.
+        if model.rigid or model.elements.size == 0:
+            self.floor = 0.0
+        else:
+            c_max = float(np.max(np.asarray(model.ref.C_N)))
+            self.floor = 64.0 * np.finfo(float).eps * c_max * np.sqrt(model.elements.shape[0])
+        inc_scale = np.ones((model.n_nodes, 6))
+        inc_scale[:, 3:] = self.L
+        self.inc_weights = inc_scale.ravel()[model.free_dofs]
+
+    # -- master rates from master configuration -------------------------------------------
+    def _master_rates(self, s0, x1, R1, dt, inputs, t1):
+        model = self.model
+        v = s0.v.copy()
+        a = s0.a.copy()
+        W = s0.W.copy()
+        A = s0.A.copy()
+        tr = self.tr_free
+        rf = self.rot_free
+        Theta = log_so3(np.swapaxes(s0.R[rf], 1, 2) @ R1[rf])
+        if self.scheme == 'trapezoidal':
+            a[tr] = 4.0 / dt ** 2 * (x1[tr] - s0.x[tr] - dt * s0.v[tr]) - s0.a[tr]
+            v[tr] = s0.v[tr] + 0.5 * dt * (s0.a[tr] + a[tr])
+            A[rf] = 4.0 / dt ** 2 * (Theta - dt * s0.W[rf]) - s0.A[rf]
+            W[rf] = s0.W[rf] + 0.5 * dt * (s0.A[rf] + A[rf])
+        else:
+            v[tr] = 2.0 / dt * (x1[tr] - s0.x[tr]) - s0.v[tr]
+            a[tr] = (v[tr] - s0.v[tr]) / dt
+            W[rf] = 2.0 / dt * Theta - s0.W[rf]
+            A[rf] = (W[rf] - s0.W[rf]) / dt
+        if model.hub_translation_fixed:
+            v[0] = 0.0
+            a[0] = 0.0
+        if model.hub_rotation_prescribed:
+            R1 = R1.copy()
+            R1[0], W[0], A[0] = dyn.hub_prescribed(model, inputs, t1)
+        return R1, v, W, a, A
+
+    # -- one Newton solve --------------------------------------------------------------------
+    def _evaluate(self, s0, z, dt, inputs):
+        model = self.model
+        t1 = s0.t + dt
+        x1m, R1m = z
+        R1m, vm, Wm, am, Am = self._master_rates(s0, x1m, R1m, dt, inputs, t1)
+        maps = dyn.slave_maps(model, inputs, t1)
+        x1, R1, v1, W1, a1, A1, arm1 = dyn.physical_kinematics(
+            model, maps, x1m, R1m, vm, Wm, am, Am)
+        if self.scheme == 'trapezoidal':
+            f_in, m_in = dyn.inertia_trapezoidal(model, R1, W1, a1, A1)
+            f_int, m_int, _ = dyn.internal_forces(model, x1, R1)
+            f_ext, m_ext = dyn.external_loads(model, t1, x1, R1)
+            arm = arm1
+            x_arm = x1
+            strains1 = None
+        else:
+            f_in = model.mass_nodes @ (v1 - s0.v) / dt
+            m_in = (dyn.spatial_angular_momentum(model, R1, W1)
+                    - dyn.spatial_angular_momentum(model, s0.R, s0.W)) / dt
+            f_int, m_int, strains1 = dyn.internal_forces_averaged(
+                model, s0.strains, s0.x, s0.R, x1, R1)
+            x_arm = 0.5 * (s0.x + x1)
+            R_mid = dyn.mid_rotation(s0.R, R1)
+            f_ext, m_ext = dyn.external_loads(model, s0.t + 0.5 * dt, x_arm, R_mid)
+            arm0 = s0.x - s0.x[model.master]
+            arm = 0.5 * (arm0 + arm1)
+        r_x = f_in + f_int - f_ext
+        r_m = m_in + m_int - m_ext
+        r = dyn.map_to_masters(model, r_x, r_m, arm) * self.res_weights
+        scale = max(
+            np.linalg.norm(dyn.map_to_masters(model, f_in, m_in, arm) * self.res_weights),
+            np.linalg.norm(dyn.map_to_masters(model, f_int, m_int, arm) * self.res_weights),
+            np.linalg.norm(dyn.map_to_masters(model, f_ext, m_ext, arm) * self.res_weights),
+            1e-9 * model.total_mass * self.L / dt ** 2,
+            self.floor / self.settings.residual_tol)
+        data = dict(x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, arm=arm, r_x=r_x, r_m=r_m, m_in=m_in,
+                    x_arm=x_arm, strains=strains1, R_master=R1m)
+        return Evaluation(r=r, scale=float(scale), data=data)
+
+    def _solve(self, s0, z, ev, dt):
+        model = self.model
+        d = ev.data
+        if self.scheme == 'trapezoidal':
+            c_K, c_M, c_arm = 1.0, 4.0 / dt ** 2, 1.0
+            xK, RK = d['x'], d['R']
+        else:
+            c_K, c_M, c_arm = 0.5, 2.0 / dt ** 2, 0.5
+            xK, RK = d['x_arm'], dyn.mid_rotation(s0.R, d['R'])
+        t_K = s0.t + (dt if self.scheme == 'trapezoidal' else 0.5 * dt)
+        R1, W1 = d['R'], d['W']
+        J = model.J_nodes
+        JW = np.einsum('pij,pj->pi', J, W1)
+        Rt = np.swapaxes(R1, 1, 2)
+        if self.scheme == 'trapezoidal':
+            K_e = None
+            # d/dth [R (J A + W x J W)], with dA = 4/dt^2 dTheta, dW = 2/dt dTheta,
+            # dTheta ~ R^T dth (right perturbation).
+            gyro = skew(W1) @ J - skew(JW)
+            rot = (-skew(d['m_in']) + R1 @ (c_M * J + (2.0 / dt) * gyro) @ Rt)
+        else:
+            K_e = None
+            if not model.rigid and model.elements.size:
+                K_e = dyn.averaged_tangent(model, s0.strains, s0.x, s0.R, d['x'], d['R'])
+            # d/dth [(R J W)_n+1 / dt] with dW = 2/dt dTheta.
+            rot = (-skew(dyn.spatial_angular_momentum(model, R1, W1)) / dt
+                   + R1 @ (c_M * J) @ Rt)
+        K = dyn.physical_tangent(model, xK, RK, c_K, c_M, t=t_K, r_x=d['r_x'], arm=d['arm'],
+                                 c_arm=c_arm, K_e=K_e, rot_blocks=rot)
+        T = dyn.map_matrix(model, d['arm'])
+        K_red = (T.T @ K @ T)
+        # Rows carry res_weights: scale the matrix the same way.
+        w = self.res_weights
+        K_red = K_red.multiply(w[:, None]).tocsc()
+        return -_solve_dense_or_sparse(K_red)(ev.r)
+
+    def _apply(self, z, dz):
+        model = self.model
+        full = np.zeros(model.n_nodes * 6)
+        full[model.free_dofs] = dz
+        full = full.reshape(-1, 6)
+        x, R = z
+        x = x + full[:, :3]
+        R = exp_so3(full[:, 3:]) @ R
+        return (x, R)
+
+    def _predict(self, s0, dt):
+        if self.settings.predictor == 'constant':
+            return (s0.x.copy(), s0.R.copy())
+        x = s0.x + dt * s0.v + 0.25 * dt ** 2 * s0.a
+        R = s0.R @ exp_so3(dt * s0.W + 0.25 * dt ** 2 * s0.A)
+        if self.model.hub_translation_fixed:
+            x[0] = s0.x[0]
+        return (x, R)
+
+    def _distance(self, s0, z):
+        x, R = z
+        dx = (x - s0.x)[self.tr_free]
+        dth = log_so3(np.swapaxes(s0.R[self.rot_free], 1, 2) @ R[self.rot_free]) * self.L
+        return np.sqrt(np.sum(dx ** 2) + np.sum(dth ** 2))
+
+    def _try(self, s0, dt, inputs):
+        st = self.settings
+        res = newton_solve(
+            evaluate=lambda z: self._evaluate(s0, z, dt, inputs),
+            solve=lambda z, ev: self._solve(s0, z, ev, dt),
+            apply=self._apply,
+            distance=lambda z: self._distance(s0, z),
+            z0=self._predict(s0, dt),
+            test=st.convergence, residual_tol=st.residual_tol,
+            increment_tol=st.increment_tol, max_iterations=st.max_iterations,
+            increment_norm=lambda dz: np.linalg.norm(dz * self.inc_weights))
+        if not res.converged:
+            return None, res
+        return self._new_state(s0, dt, res.evaluation.data), res
+
+    def _new_state(self, s0, dt, d):
+        model = self.model
+        strains = d['strains']
+        if strains is None:
+            strains = dyn.element_strains(model, d['x'], d['R'])
+        dth = log_so3(s0.R[0].T @ d['R'][0])
+        hub_angle = s0.hub_angle + float(dth @ model.deploy_axis_B)
+        s = State(t=s0.t + dt, x=d['x'], R=d['R'], v=d['v'], W=d['W'], a=d['a'], A=d['A'],
+                  strains=strains, hub_angle=hub_angle, reaction_x=d['r_x'],
+                  reaction_m=d['r_m'], arm_origin=d['x_arm'], step_index=s0.step_index + 1)
+        _freeze(s.x, s.R, s.v, s.W, s.a, s.A, s.reaction_x, s.reaction_m, s.arm_origin)
+        return s
+
+    def step(self, state, dt, inputs):
+        """Advance ``state`` by ``dt`` [s]; return ``(new_state, StepReport)``.
+
+        ``new_state`` is None when the step failed after ``max_step_cuts`` halvings.
+        """
+        total_it = 0
+        hist = []
+        reason = ''
+        for level in range(self.settings.max_step_cuts + 1):
+            n_sub = 2 ** level
+            h = dt / n_sub
+            s = state
+            ok = True
+            hist = []
+            for _ in range(n_sub):
+                s_new, res = self._try(s, h, inputs)
+                total_it += res.iterations
+                hist.append(res.residual_norms)
+                if s_new is None:
+                    ok = False
+                    reason = res.reason
+                    break
+                s = s_new
+            if ok:
+                if level:
+                    s = replace(s, step_index=state.step_index + 1)
+                return s, StepReport(True, state.t, dt, total_it, level, tuple(hist))
+        return None, StepReport(False, state.t, dt, total_it, self.settings.max_step_cuts,
+                                tuple(hist), reason)
+
+
+def initial_state(model, inputs, t0=0.0):
+    """Return the state at ``t0``: the scenario's initial pose, rates and consistent accelerations.
+
+    Velocities: the base (hub, or the free bar's root) turns at the hub's ``initial_rate``
+    (plus the orbit rate ``n`` about the orbit normal when ``orbit.initial_rate: lvlh``, or the
+    prescribed hub rate); the bars follow it rigidly with the hinge rates of the schedules.
+    In orbit the system's centre of mass is put at the origin of N at rest. Accelerations
+    solve the equations of motion at ``t0`` (linear in the accelerations).
+    """
+    sc = model.scenario
+    P = model.n_nodes
+    x = model.x0.copy()
+    R = model.R0.copy()
+    th, th_d, th_dd = inputs.hinge_motion(t0)
+    _, dd, _, _, Wc, _ = dyn.rigid_chain(model, th, th_d, th_dd)
+    omega_N = np.zeros(3)
+    if model.has_hub:
+        hub = sc.hub
+        if model.hub_rotation_prescribed:
+            R[0], W0, _ = dyn.hub_prescribed(model, inputs, t0)
+            omega_N = R[0] @ W0
+        else:
+            omega_N = R[0] @ np.asarray(hub.initial_rate_B, dtype=float)
+    if sc.orbit is not None and sc.orbit.initial_rate == 'lvlh':
+        omega_N = omega_N + np.array([0.0, 0.0, sc.orbit.mean_motion])
+    base = 0
+    x_base = x[base]
+    R_base = R[0] if model.has_hub else np.eye(3)
+    v = np.cross(omega_N, x - x_base) + dd @ R_base.T
+    W = np.einsum('pji,pj->pi', R, np.broadcast_to(omega_N, (P, 3))) + Wc
+    if model.has_hub:
+        W[0] = R[0].T @ omega_N
+        v[0] = 0.0
+    if sc.orbit is not None:
+        Mx = model.mass_nodes @ x
+        x = x - Mx.sum(0) / model.total_mass
+        p = (model.mass_nodes @ v).sum(0)
+        v = v - p / model.total_mass
+    if model.hub_translation_fixed:
+        v[0] = 0.0
+    a = np.zeros((P, 3))
+    A = np.zeros((P, 3))
+    maps = dyn.slave_maps(model, inputs, t0)
+    x, R, v, W, a, A, arm = dyn.physical_kinematics(model, maps, x, R, v, W, a, A)
+    if model.hub_rotation_prescribed:
+        _, _, A0 = dyn.hub_prescribed(model, inputs, t0)
+        A[0] = A0
+        x, R, v, W, a, A, arm = dyn.physical_kinematics(model, maps, x, R, v, W, a, A)
+    # Consistent accelerations: r(a) = r(0) + T^T diag(M, J_N) T [a_m, alpha_m] = 0.
+    f_in, m_in = dyn.inertia_trapezoidal(model, R, W, a, A)
+    f_int, m_int, _ = dyn.internal_forces(model, x, R)
+    f_ext, m_ext = dyn.external_loads(model, t0, x, R)
+    r = dyn.map_to_masters(model, f_in + f_int - f_ext, m_in + m_int - m_ext, arm)
+    if model.n_free:
+        K = dyn.physical_tangent(model, x, R, 0.0, 1.0)
+        T = dyn.map_matrix(model, arm)
+        sol = -_solve_dense_or_sparse((T.T @ K @ T).tocsc())(r)
+        full = np.zeros(P * 6)
+        full[model.free_dofs] = sol
+        full = full.reshape(-1, 6)
+        a = a + full[:, :3]
+        A = A + np.einsum('pji,pj->pi', R, full[:, 3:])
+        x, R, v, W, a, A, arm = dyn.physical_kinematics(model, maps, x, R, v, W, a, A)
+    strains = dyn.element_strains(model, x, R)
+    zeros = np.zeros((P, 3))
+    s = State(t=float(t0), x=x, R=R, v=v, W=W, a=a, A=A, strains=strains, hub_angle=0.0,
+              reaction_x=zeros, reaction_m=zeros.copy(), arm_origin=x)
+    _freeze(s.x, s.R, s.v, s.W, s.a, s.A, s.reaction_x, s.reaction_m)
+    return s

@@ -1,0 +1,356 @@
+"""The immutable structural model built from a scenario.
+
+The formulation is written in the inertial frame N (FORMULATION.md, "Coordinates"): every
+bar node carries an absolute position ``x`` [m] and a cross-section rotation ``R = dcm_NS``;
+the hub is one more rigid-body node (node 0) whose rotation is ``dcm_NB``.
+
+Physical nodes and masters
+--------------------------
+Every physical node ``p`` is attached to a *master* node ``m`` (possibly itself) by the map::
+
+    x_p = x_m + R_m d_p(t),        R_p = R_m Q_p(t)
+
+- a node that is its own master: ``d = 0``, ``Q = I``;
+- the root of bar 1 clamped to the hub at ``point_B`` with section axes ``dcm_BS``:
+  ``d = point_B``, ``Q = dcm_BS`` (constant);
+- the root of bar k+1 hinged to the tip of bar k (seed Part II eqs. 3.17 to 3.25, in their
+  finite-rotation form): ``d = 0``, ``Q(t) = exp((offset + theta_k(t)) skew(a_k))`` with the
+  axis ``a_k`` in the inner bar's tip section frame. The constraint holds exactly at position
+  level, so the hinge angle error is round-off;
+- in the rigid-bar model every bar node is attached to the hub with ``d_p(t)``, ``Q_p(t)``
+  given by the rigid chain at the current hinge angles.
+
+With spatial spin increments the map's linearisation is ``dx_p = dx_m - skew(R_m d_p) dth_m``,
+``dth_p = dth_m`` (the report's ``T_B`` generalised), so only the masters' free degrees of
+freedom are unknowns; slave nodes never drift.
+
+Symbols: ``P`` physical nodes, ``n_el`` beam elements, ``rho_A`` [kg/m], ``rho_I`` [kg m].
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from flex_deploy_sim import beam
+from flex_deploy_sim.errors import ScenarioError
+from flex_deploy_sim.rotations import exp_so3
+
+
+E1 = np.array([1.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class HingeDef:
+    """One prescribed hinge between bar ``k`` (inner) and bar ``k + 1`` (outer).
+
+    Attributes:
+        index: hinge number k (0-based); it joins bar k and bar k + 1.
+        name: hinge name, ``'<outer bar name>_hinge'``... see ``Model.hinge_names``.
+        inner_tip: physical node index of the inner bar's tip.
+        outer_root: physical node index of the outer bar's root.
+        axis_S: unit hinge axis in the inner bar's tip section frame, shape (3,).
+        offset: rotation about the axis at hinge angle 0 [rad].
+        limits: (lower, upper) hinge angle limits [rad].
+        outer_nodes: indices of every physical node beyond the hinge (outer side).
+    """
+
+    index: int
+    name: str
+    inner_tip: int
+    outer_root: int
+    axis_S: np.ndarray
+    offset: float
+    limits: tuple
+    outer_nodes: np.ndarray
+
+
+@dataclass(frozen=True)
+class Model:
+    """Reference geometry, connectivity, sections, masses and constraints (never mutated).
+
+    Attributes:
+        scenario: the validated scenario the model was built from.
+        rigid: True for the rigid-bar model.
+        n_nodes: number of physical nodes P (hub first when there is one).
+        has_hub: whether node 0 is the hub.
+        bar_nodes: per bar, an int array of its physical node indices, root to tip.
+        elements: element connectivity, shape (n_el, 3).
+        ref: the beam reference data of all elements (``beam.BeamRef``).
+        mass_nodes: translational node mass matrix, sparse (P, P) [kg]; the full
+            translational mass is ``mass_nodes (x) I_3``.
+        J_nodes: material rotary inertia of each node, shape (P, 3, 3) [kg m^2].
+        x0, R0: initial node positions (P, 3) [m] and rotations (P, 3, 3).
+        master: master node of each physical node, shape (P,).
+        is_master: bool mask, shape (P,).
+        d_static, Q_static: constant part of the slave map (clamps), shapes (P, 3), (P, 3, 3).
+        hinges: tuple of ``HingeDef``.
+        chain_d, chain_Q: rigid-chain data (see ``rigid_chain``).
+        free_dofs: indices into the 6P physical dof vector of the free master dofs.
+        L_char: characteristic length (total bar length) [m].
+        total_mass: total mass [kg].
+        deploy_axis_B: the deployment axis in the base frame (first hinge axis or z).
+    """
+
+    scenario: object
+    rigid: bool
+    n_nodes: int
+    has_hub: bool
+    bar_nodes: tuple
+    elements: np.ndarray
+    ref: object
+    mass_nodes: object
+    J_nodes: np.ndarray
+    x0: np.ndarray
+    R0: np.ndarray
+    master: np.ndarray
+    is_master: np.ndarray
+    d_static: np.ndarray
+    Q_static: np.ndarray
+    hinges: tuple
+    bar_lengths: np.ndarray
+    bar_dcm_first: np.ndarray
+    bar_root_point: np.ndarray
+    free_dofs: np.ndarray
+    L_char: float
+    total_mass: float
+    deploy_axis_B: np.ndarray
+    hub_translation_fixed: bool
+    hub_rotation_prescribed: bool
+    hub_axis_B: np.ndarray
+    tip_node: int
+    elem_dofs: np.ndarray
+    mass_rows: np.ndarray
+    mass_cols: np.ndarray
+    mass_vals: np.ndarray
+
+    @property
+    def hinge_names(self):
+        """Names of the hinges, in order (tuple of str)."""
+        return tuple(h.name for h in self.hinges)
+
+    @property
+    def n_free(self):
+        """Number of unknowns of the Newton iteration."""
+        return int(self.free_dofs.size)
+
+
+def rigid_chain(model, angles, rates, accels):
+    """Rigid-chain kinematics of every bar node in the base frame (B, or N without a hub).
+
+    Args:
+        model: the ``Model``.
+        angles, rates, accels: hinge angles [rad], rates [rad/s], accelerations [rad/s^2],
+            each shape (n_hinges,).
+
+    Returns:
+        ``(d, dd, ddd, Q, W, A)``: node offsets from the base point, their first and second
+        time derivatives, all in the base frame, shape (P, 3) [m, m/s, m/s^2]; the section
+        rotations relative to the base frame ``Q`` (P, 3, 3); and ``Q``'s material angular
+        velocity ``W`` (Q^T dQ/dt = skew(W)) and its derivative ``A``, shape (P, 3).
+        Hub rows (node 0) are zero / identity.
+    """
+    P = model.n_nodes
+    d = np.zeros((P, 3))
+    dd = np.zeros((P, 3))
+    ddd = np.zeros((P, 3))
+    Q = np.tile(np.eye(3), (P, 1, 1))
+    W = np.zeros((P, 3))
+    A = np.zeros((P, 3))
+    c = model.bar_root_point.copy()
+    c_d = np.zeros(3)
+    c_dd = np.zeros(3)
+    Qk = model.bar_dcm_first.copy()
+    Wk = np.zeros(3)
+    Ak = np.zeros(3)
+    for k, nodes in enumerate(model.bar_nodes):
+        if k > 0:
+            h = model.hinges[k - 1]
+            E = exp_so3(h.axis_S * (h.offset + angles[k - 1]))
+            a = h.axis_S
+            Wk_in = E.T @ Wk
+            Ak = E.T @ Ak - rates[k - 1] * np.cross(a, Wk_in) + accels[k - 1] * a
+            Wk = Wk_in + rates[k - 1] * a
+            Qk = Qk @ E
+        n = nodes.size
+        s = np.linspace(0.0, model.bar_lengths[k], n)
+        r_S = np.outer(s, E1)
+        d[nodes] = c + r_S @ Qk.T
+        w_r = np.cross(Wk, r_S)
+        dd[nodes] = c_d + w_r @ Qk.T
+        ddd[nodes] = c_dd + (np.cross(Ak, r_S) + np.cross(Wk, w_r)) @ Qk.T
+        Q[nodes] = Qk
+        W[nodes] = Wk
+        A[nodes] = Ak
+        tip = E1 * model.bar_lengths[k]
+        w_t = np.cross(Wk, tip)
+        c = c + Qk @ tip
+        c_d = c_d + Qk @ w_t
+        c_dd = c_dd + Qk @ (np.cross(Ak, tip) + np.cross(Wk, w_t))
+    return d, dd, ddd, Q, W, A
+
+
+def _inertia_of_hub(hub):
+    return np.asarray(hub.inertia_B, dtype=float)
+
+
+def build_model(scenario):
+    """Build the immutable ``Model`` of a validated ``Scenario``.
+
+    Raises:
+        ScenarioError: for combinations the model cannot represent (a rigid model without a
+            hub).
+    """
+    rigid = scenario.model == 'rigid'
+    has_hub = scenario.hub is not None
+    if rigid and not has_hub:
+        raise ScenarioError('model: rigid needs a hub (the rigid bars are slaved to it), '
+                            'got no hub', scenario.source, 'model')
+    bars = scenario.bars
+    offset = 1 if has_hub else 0
+    bar_nodes = []
+    start = offset
+    for bar in bars:
+        n = 2 * bar.n_elements + 1
+        bar_nodes.append(np.arange(start, start + n))
+        start += n
+    P = start
+    conn0 = bars[0].connection
+    if has_hub:
+        root_point = np.asarray(conn0.point_B, dtype=float)
+        dcm_first = np.asarray(conn0.dcm_BS, dtype=float)
+    else:
+        root_point = np.asarray(conn0.position_N, dtype=float)
+        dcm_first = np.asarray(conn0.dcm_NS, dtype=float)
+    hinges = []
+    for k in range(1, len(bars)):
+        c = bars[k].connection
+        outer = np.concatenate(bar_nodes[k:])
+        hinges.append(HingeDef(
+            index=k - 1, name=f'{bars[k].name}_hinge',
+            inner_tip=int(bar_nodes[k - 1][-1]), outer_root=int(bar_nodes[k][0]),
+            axis_S=np.asarray(c.axis, dtype=float), offset=float(c.offset),
+            limits=tuple(float(v) for v in c.limits), outer_nodes=outer))
+    bar_lengths = np.array([b.length for b in bars], dtype=float)
+    if has_hub:
+        hub = scenario.hub
+        rot_axis = np.asarray(hub.rotation_axis_B, dtype=float)
+        deploy_axis = dcm_first @ hinges[0].axis_S if hinges else np.array([0.0, 0.0, 1.0])
+    else:
+        rot_axis = np.array([0.0, 0.0, 1.0])
+        deploy_axis = dcm_first @ hinges[0].axis_S if hinges else np.array([0.0, 0.0, 1.0])
+
+    # Preliminary model for the rigid chain (geometry only).
+    proto = _Proto(P, bar_nodes, hinges, bar_lengths, dcm_first, root_point)
+    angles0 = np.array([bars[k].connection.initial_angle for k in range(1, len(bars))])
+    zeros = np.zeros_like(angles0)
+    d0, _, _, Q0, _, _ = rigid_chain(proto, angles0, zeros, zeros)
+    x0 = np.zeros((P, 3))
+    R0 = np.tile(np.eye(3), (P, 1, 1))
+    if has_hub:
+        x_hub = np.asarray(scenario.hub.position_N, dtype=float)
+        R_hub = _initial_hub_attitude(scenario)
+        x0[0] = x_hub
+        R0[0] = R_hub
+        x0[offset:] = x_hub + d0[offset:] @ R_hub.T
+        R0[offset:] = R_hub @ Q0[offset:]
+    else:
+        x0[:] = d0
+        R0[:] = Q0
+
+    # Elements and sections.
+    elements = []
+    C_N, C_M, rho_A, rho_I = [], [], [], []
+    for k, bar in enumerate(bars):
+        nodes = bar_nodes[k]
+        for e in range(bar.n_elements):
+            elements.append(nodes[2 * e:2 * e + 3])
+            C_N.append(bar.section.C_N)
+            C_M.append(bar.section.C_M)
+            rho_A.append(bar.section.rho_A)
+            rho_I.append(bar.section.rho_I)
+    elements = np.array(elements, dtype=int)
+    ref = beam.make_reference(x0[elements], R0[elements], np.array(C_N), np.array(C_M),
+                              np.array(rho_A), np.array(rho_I))
+    M_e = beam.mass_matrix(ref)
+    J_e = beam.lumped_rotary_inertia(ref)
+    if not scenario.solver.rotary_inertia:
+        J_e = np.zeros_like(J_e)
+    rows = np.repeat(elements, 3, axis=1).ravel()
+    cols = np.tile(elements, (1, 3)).ravel()
+    vals = M_e.ravel()
+    J_diag = np.zeros((P, 3))
+    np.add.at(J_diag, elements, J_e)
+    J_nodes = np.einsum('pi,ij->pij', J_diag, np.eye(3))
+    total_mass = float(M_e.sum())
+    if has_hub:
+        hub = scenario.hub
+        rows = np.concatenate([rows, [0]])
+        cols = np.concatenate([cols, [0]])
+        vals = np.concatenate([vals, [hub.mass]])
+        J_nodes[0] += _inertia_of_hub(hub)
+        total_mass += hub.mass
+    mass_nodes = sp.csr_matrix(sp.coo_matrix((vals, (rows, cols)), shape=(P, P)))
+
+    # Masters and static slave maps.
+    master = np.arange(P)
+    d_static = np.zeros((P, 3))
+    Q_static = np.tile(np.eye(3), (P, 1, 1))
+    if rigid:
+        master[:] = 0
+    else:
+        if has_hub:
+            r0 = bar_nodes[0][0]
+            master[r0] = 0
+            d_static[r0] = root_point
+            Q_static[r0] = dcm_first
+        for h in hinges:
+            master[h.outer_root] = h.inner_tip
+    is_master = master == np.arange(P)
+
+    hub_fixed = bool(has_hub and scenario.hub.translation_fixed)
+    hub_presc = bool(has_hub and scenario.hub.rotation_mode == 'prescribed')
+    free = np.zeros((P, 6), dtype=bool)
+    free[is_master] = True
+    if hub_fixed:
+        free[0, :3] = False
+    if hub_presc:
+        free[0, 3:] = False
+    free_dofs = np.flatnonzero(free.ravel())
+
+    elem_dofs = (6 * elements[:, :, None] + np.arange(6)[None, None, :]).reshape(-1, 18)
+    m_rows = mass_nodes.tocoo()
+    return Model(
+        scenario=scenario, rigid=rigid, n_nodes=P, has_hub=has_hub,
+        bar_nodes=tuple(bar_nodes), elements=elements, ref=ref, mass_nodes=mass_nodes,
+        J_nodes=J_nodes, x0=x0, R0=R0, master=master, is_master=is_master,
+        d_static=d_static, Q_static=Q_static, hinges=tuple(hinges),
+        bar_lengths=bar_lengths, bar_dcm_first=dcm_first, bar_root_point=root_point,
+        free_dofs=free_dofs, L_char=float(bar_lengths.sum()), total_mass=total_mass,
+        deploy_axis_B=deploy_axis / np.linalg.norm(deploy_axis),
+        hub_translation_fixed=hub_fixed, hub_rotation_prescribed=hub_presc,
+        hub_axis_B=rot_axis, tip_node=int(bar_nodes[-1][-1]), elem_dofs=elem_dofs,
+        mass_rows=m_rows.row, mass_cols=m_rows.col, mass_vals=m_rows.data)
+
+
+class _Proto:
+    """The geometry subset of a model that ``rigid_chain`` needs, before the model exists."""
+
+    def __init__(self, P, bar_nodes, hinges, bar_lengths, dcm_first, root_point):
+        self.n_nodes = P
+        self.bar_nodes = bar_nodes
+        self.hinges = hinges
+        self.bar_lengths = bar_lengths
+        self.bar_dcm_first = dcm_first
+        self.bar_root_point = root_point
+
+
+def _initial_hub_attitude(scenario):
+    """Return the initial ``dcm_NB`` of the hub: identity, or the orbit's initial direction."""
+    orbit = scenario.orbit
+    if orbit is None:
+        return np.eye(3)
+    # N: x radial at t = 0, y along-track, z orbit normal. B's deployment direction (x) starts
+    # at the angle `initial_direction_angle` from along-track towards radial.
+    alpha = orbit.initial_direction_angle
+    return exp_so3(np.array([0.0, 0.0, np.pi / 2 - alpha]))

@@ -1,0 +1,98 @@
+"""A generic Newton-Raphson loop with the seed report's and a residual convergence test.
+
+The loop knows nothing of beams: the caller supplies ``evaluate(z) -> Evaluation``,
+``solve(z, evaluation) -> dz``, ``apply(z, dz) -> z`` and ``distance(z) -> float`` (the norm
+of ``z - z_n``, for the report's relative increment test, Part II section 3.1:
+``||dq_i|| / ||q_i - q_n|| < Lambda``).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One residual evaluation.
+
+    Attributes:
+        r: residual vector, shape (n,), in consistent (scaled) units.
+        scale: the force scale the residual is compared with (same units as ``r``).
+        data: whatever the caller needs to keep from the evaluation.
+    """
+
+    r: np.ndarray
+    scale: float
+    data: object = None
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """Outcome of one Newton solve.
+
+    Attributes:
+        z: the last iterate (meaningful only when ``converged``).
+        evaluation: the residual evaluation at ``z``.
+        converged: whether the convergence test passed.
+        iterations: number of linear solves made.
+        residual_norms: residual norm at every evaluation.
+        increment_ratios: ``||dz|| / ||z - z_n||`` after every update.
+        reason: why the loop stopped.
+    """
+
+    z: object
+    evaluation: Evaluation
+    converged: bool
+    iterations: int
+    residual_norms: tuple
+    increment_ratios: tuple
+    reason: str
+
+
+def newton_solve(evaluate, solve, apply, distance, z0, test='residual', residual_tol=1e-8,
+                 increment_tol=0.01, max_iterations=25, increment_norm=None):
+    """Run Newton-Raphson from ``z0``.
+
+    Args:
+        evaluate, solve, apply, distance: the problem's callbacks (module docstring).
+        z0: the predictor.
+        test: ``'residual'`` (``||r|| <= residual_tol * scale``) or ``'increment'`` (the
+            report's test with ``Lambda = increment_tol``, followed by one more evaluation so
+            that the returned evaluation belongs to the returned iterate).
+        max_iterations: the most linear solves allowed.
+        increment_norm: norm used for ``dz`` (default Euclidean).
+
+    Returns:
+        ``NewtonResult``; a non-finite residual stops the loop unconverged.
+    """
+    norm = increment_norm or np.linalg.norm
+    z = z0
+    res_hist, inc_hist = [], []
+    ev = evaluate(z)
+    for it in range(max_iterations + 1):
+        rn = float(np.linalg.norm(ev.r))
+        res_hist.append(rn)
+        if not np.isfinite(rn):
+            return NewtonResult(z, ev, False, it, tuple(res_hist), tuple(inc_hist),
+                                'non-finite residual')
+        if rn <= residual_tol * ev.scale:
+            return NewtonResult(z, ev, True, it, tuple(res_hist), tuple(inc_hist),
+                                'residual below tolerance')
+        if it == max_iterations:
+            break
+        dz = solve(z, ev)
+        if not np.all(np.isfinite(dz)):
+            return NewtonResult(z, ev, False, it + 1, tuple(res_hist), tuple(inc_hist),
+                                'non-finite increment')
+        z = apply(z, dz)
+        ratio = float(norm(dz)) / max(float(distance(z)), 1e-300)
+        inc_hist.append(ratio)
+        ev = evaluate(z)
+        if test == 'increment' and ratio < increment_tol:
+            rn = float(np.linalg.norm(ev.r))
+            res_hist.append(rn)
+            ok = np.isfinite(rn)
+            return NewtonResult(z, ev, bool(ok), it + 1, tuple(res_hist), tuple(inc_hist),
+                                'increment below Lambda' if ok else 'non-finite residual')
+    return NewtonResult(z, ev, False, max_iterations, tuple(res_hist), tuple(inc_hist),
+                        f'no convergence in {max_iterations} iterations')

@@ -1,0 +1,216 @@
+"""Finite rotations: SO(3) exponential, logarithm, their Jacobians and quaternions.
+
+Every function is vectorised over leading axes: a rotation vector ``phi`` has shape
+``(..., 3)`` [rad] and a rotation matrix ``R`` has shape ``(..., 3, 3)`` [-].
+
+Conventions
+-----------
+- ``R = dcm_NS`` maps components in a frame S to components in a frame N; its columns are
+  S's axes written in N.
+- ``skew(v) @ w == cross(v, w)``.
+- Spatial (left) increments: ``R <- exp_so3(dtheta) @ R`` with ``dtheta`` in N components.
+- The left Jacobian ``T(phi) = dexp_so3(phi)`` relates rates of the rotation vector to the
+  spatial angular velocity, ``d/dt exp(skew(phi)) = skew(T(phi) phidot) exp(skew(phi))``, and
+  ``T(phi)^T = T(-phi)`` to the material one,
+  ``exp(skew(phi))^T d/dt exp(skew(phi)) = skew(T(phi)^T phidot)``
+  (Simo & Vu-Quoc 1986, CMAME 58, eq. 2.11; Crisfield & Jelenic 1999, Proc. R. Soc. A 455).
+- Quaternions are ``[x, y, z, w]`` (ROS ``geometry_msgs/Quaternion`` order), scalar last, with
+  ``w >= 0``; ``dcm_from_quat(quat_from_dcm(R)) == R``.
+
+The coefficient functions switch to Taylor series below fixed angles so that they keep full
+double precision near zero, where the closed forms lose digits to cancellation.
+"""
+
+import numpy as np
+
+# Angle below which the Taylor series of the coefficient functions are used [rad].
+_SMALL = 1e-2
+# Angle below which the series of (a - sin a) / a^3 and of the dexp-inverse term are used.
+_SMALL_CUBIC = 0.1
+
+
+def skew(v):
+    """Return the cross-product matrix of ``v``.
+
+    v: vectors, shape (..., 3). Returns shape (..., 3, 3) with ``skew(v) @ w = v x w``.
+    """
+    v = np.asarray(v, dtype=float)
+    z = np.zeros(v.shape[:-1])
+    x, y, w = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([
+        np.stack([z, -w, y], axis=-1),
+        np.stack([w, z, -x], axis=-1),
+        np.stack([-y, x, z], axis=-1),
+    ], axis=-2)
+
+
+def unskew(S):
+    """Return the axial vector of the skew-symmetric part of ``S``.
+
+    S: matrices, shape (..., 3, 3). Returns shape (..., 3); ``unskew(skew(v)) == v``.
+    """
+    S = np.asarray(S, dtype=float)
+    return 0.5 * np.stack([
+        S[..., 2, 1] - S[..., 1, 2],
+        S[..., 0, 2] - S[..., 2, 0],
+        S[..., 1, 0] - S[..., 0, 1],
+    ], axis=-1)
+
+
+def _angle(phi):
+    """Return ``|phi|``, shape (...)."""
+    return np.sqrt(np.sum(phi * phi, axis=-1))
+
+
+def _coefficients(a):
+    """Return sin(a)/a, (1-cos a)/a^2 and (a-sin a)/a^3 for angles ``a`` of shape (...)."""
+    a2 = a * a
+    small = a < _SMALL
+    small3 = a < _SMALL_CUBIC
+    safe = np.where(small, 1.0, a)
+    safe3 = np.where(small3, 1.0, a)
+    sinc = np.where(small, 1.0 - a2 / 6.0 * (1.0 - a2 / 20.0), np.sin(safe) / safe)
+    half = 0.5 * safe
+    # (1 - cos a)/a^2 written as 0.5 (sin(a/2)/(a/2))^2 to avoid cancellation.
+    cosc = np.where(small, 0.5 - a2 / 24.0 * (1.0 - a2 / 30.0),
+                    0.5 * (np.sin(half) / half) ** 2)
+    sinc3 = np.where(
+        small3,
+        1.0 / 6.0 - a2 / 120.0 + a2 * a2 / 5040.0 - a2 * a2 * a2 / 362880.0,
+        (safe3 - np.sin(safe3)) / safe3 ** 3)
+    return sinc, cosc, sinc3
+
+
+def exp_so3(phi):
+    """Return the rotation matrix ``exp(skew(phi))`` (Rodrigues' formula).
+
+    phi: rotation vectors, shape (..., 3) [rad], any magnitude.
+    Returns shape (..., 3, 3). Accurate to round-off for all angles, including near zero.
+    """
+    phi = np.asarray(phi, dtype=float)
+    sinc, cosc, _ = _coefficients(_angle(phi))
+    S = skew(phi)
+    eye = np.broadcast_to(np.eye(3), S.shape)
+    return eye + sinc[..., None, None] * S + cosc[..., None, None] * (S @ S)
+
+
+def log_so3(R):
+    """Return the rotation vector ``phi`` with ``exp_so3(phi) == R`` and ``|phi| <= pi``.
+
+    R: rotation matrices, shape (..., 3, 3). Returns shape (..., 3) [rad].
+    Near zero the series of a/sin(a) is used; near pi (where the skew part vanishes) the axis
+    is read from the symmetric part and its sign from the skew part.
+    """
+    R = np.asarray(R, dtype=float)
+    v = unskew(R)                                    # sin(a) n
+    cos_a = np.clip(0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
+    sin_a = _angle(v)
+    a = np.arctan2(sin_a, cos_a)
+    small = a < _SMALL
+    a2 = a * a
+    factor = np.where(small, 1.0 + a2 / 6.0 + 7.0 * a2 * a2 / 360.0,
+                      a / np.where(small, 1.0, np.maximum(sin_a, 1e-300)))
+    phi = factor[..., None] * v
+    near_pi = cos_a < -0.9
+    if np.any(near_pi):
+        Rp, cp, vp = R[near_pi], cos_a[near_pi], v[near_pi]
+        sym = 0.5 * (Rp + np.swapaxes(Rp, -1, -2))
+        B = (sym - cp[:, None, None] * np.eye(3)) / (1.0 - cp)[:, None, None]   # n n^T
+        diag = np.diagonal(B, axis1=-2, axis2=-1)
+        k = np.argmax(diag, axis=-1)
+        n = np.take_along_axis(B, k[:, None, None], axis=-1)[..., 0]
+        n = n / np.sqrt(np.sum(n * n, axis=-1, keepdims=True))
+        sign = np.where(np.sum(n * vp, axis=-1) < 0.0, -1.0, 1.0)
+        phi[near_pi] = (sign * a[near_pi])[:, None] * n
+    return phi
+
+
+def dexp_so3(phi):
+    """Return the left Jacobian ``T(phi) = I + (1-cos a)/a^2 S + (a-sin a)/a^3 S^2``.
+
+    phi: rotation vectors, shape (..., 3) [rad]; ``S = skew(phi)``, ``a = |phi|``.
+    Returns shape (..., 3, 3) with ``d/dt exp(S) = skew(T phidot) exp(S)``.
+    """
+    phi = np.asarray(phi, dtype=float)
+    _, cosc, sinc3 = _coefficients(_angle(phi))
+    S = skew(phi)
+    eye = np.broadcast_to(np.eye(3), S.shape)
+    return eye + cosc[..., None, None] * S + sinc3[..., None, None] * (S @ S)
+
+
+def dexp_inv_so3(phi):
+    """Return ``T(phi)^-1 = I - S/2 + (1 - (a/2) cot(a/2))/a^2 S^2``.
+
+    phi: rotation vectors, shape (..., 3) [rad], ``|phi| < 2 pi`` (singular at 2 pi).
+    Returns shape (..., 3, 3).
+    """
+    phi = np.asarray(phi, dtype=float)
+    a = _angle(phi)
+    a2 = a * a
+    small = a < _SMALL_CUBIC
+    safe = np.where(small, 1.0, a)
+    half = 0.5 * safe
+    coef = np.where(
+        small,
+        1.0 / 12.0 + a2 / 720.0 + a2 * a2 / 30240.0 + a2 * a2 * a2 / 1209600.0,
+        (1.0 - half * np.cos(half) / np.sin(half)) / safe ** 2)
+    S = skew(phi)
+    eye = np.broadcast_to(np.eye(3), S.shape)
+    return eye - 0.5 * S + coef[..., None, None] * (S @ S)
+
+
+def quat_from_dcm(R):
+    """Return the unit quaternion ``[x, y, z, w]`` (``w >= 0``) of rotation matrices ``R``.
+
+    R: shape (..., 3, 3). Returns shape (..., 4). Shepperd's method: the largest of the four
+    squared components is computed first, so no branch divides by a small number.
+    """
+    R = np.asarray(R, dtype=float)
+    r00, r11, r22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
+    tr = r00 + r11 + r22
+    # Candidates: 4 q_k^2 for k = x, y, z, w.
+    cand = np.stack([1.0 + 2.0 * r00 - tr, 1.0 + 2.0 * r11 - tr, 1.0 + 2.0 * r22 - tr,
+                     1.0 + tr], axis=-1)
+    k = np.argmax(cand, axis=-1)
+    s01 = R[..., 0, 1] + R[..., 1, 0]
+    s02 = R[..., 0, 2] + R[..., 2, 0]
+    s12 = R[..., 1, 2] + R[..., 2, 1]
+    d21 = R[..., 2, 1] - R[..., 1, 2]
+    d02 = R[..., 0, 2] - R[..., 2, 0]
+    d10 = R[..., 1, 0] - R[..., 0, 1]
+    # Rows: 4 q_k q_j for the candidate k, components ordered x, y, z, w.
+    rows = np.stack([
+        np.stack([cand[..., 0], s01, s02, d21], axis=-1),
+        np.stack([s01, cand[..., 1], s12, d02], axis=-1),
+        np.stack([s02, s12, cand[..., 2], d10], axis=-1),
+        np.stack([d21, d02, d10, cand[..., 3]], axis=-1),
+    ], axis=-2)
+    q = np.take_along_axis(rows, k[..., None, None], axis=-2)[..., 0, :]
+    q = q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+    return np.where(q[..., 3:4] < 0.0, -q, q)
+
+
+def dcm_from_quat(q):
+    """Return the rotation matrix of quaternions ``q = [x, y, z, w]``.
+
+    q: shape (..., 4), normalised here. Returns shape (..., 3, 3).
+    """
+    q = np.asarray(q, dtype=float)
+    q = q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=-2)
+
+
+def rotation_about(axis, angle):
+    """Return the rotation by ``angle`` [rad] about ``axis`` (normalised here).
+
+    axis: shape (..., 3); angle: shape (...) or scalar, broadcast together.
+    Returns shape (..., 3, 3).
+    """
+    axis = np.asarray(axis, dtype=float)
+    unit = axis / _angle(axis)[..., None]
+    return exp_so3(unit * np.asarray(angle, dtype=float)[..., None])

@@ -1,0 +1,895 @@
+"""Scenario files: loading, validation, overrides and the immutable Scenario value.
+
+A scenario (YAML, SI units, documented key by key in ``config/README.md``) describes a
+structure and a run: an optional rigid hub, the bars from the hub outward with their sections
+and connections (clamp, free root, prescribed hinge), applied loads, an optional circular
+orbit, solver settings, the duration and the output decimation.
+
+Frames: N inertial; B hub body; S a bar's cross-section frame (e1 along the bar axis, e2 and
+e3 the section's principal axes). ``dcm_BS`` maps S components to B components (its columns
+are e1, e2, e3 in B), ``dcm_NS`` likewise to N.
+
+Entry points: :func:`load_scenario` (a file or a bundled scenario's name),
+:func:`scenario_from_dict` (a mapping in memory), :func:`list_bundled`, and
+:func:`apply_overrides` (dotted-key edits such as ``solver.dt=0.05`` or
+``bars[0].elements=8``). Every problem raises :class:`~flex_deploy_sim.errors.ScenarioError`
+whose message names the file, the key path, the bad value and what is allowed.
+"""
+
+import copy
+from dataclasses import dataclass
+import math
+from pathlib import Path
+import re
+from typing import Optional, Tuple
+
+import numpy as np
+import yaml
+
+from flex_deploy_sim.errors import ScenarioError
+from flex_deploy_sim.schedules import (_describe, _Fields, check_float, check_vector, Hold,
+                                       join_path, make_schedule, make_time_function)
+
+MODELS = ('elastic', 'rigid')
+TRANSLATIONS = ('fixed', 'free')
+ROTATION_MODES = ('free', 'prescribed')
+CONNECTION_TYPES = ('clamp', 'free', 'hinge')
+LOAD_TARGETS = ('hub', 'node')
+LOAD_FRAMES = ('N', 'B', 'S')
+INITIAL_DIRECTIONS = ('along_track', 'radial')
+INITIAL_RATES = ('lvlh', 'inertial')
+SCHEMES = ('trapezoidal', 'midpoint')
+CONVERGENCE_TESTS = ('residual', 'increment')
+PREDICTORS = ('report', 'constant')
+
+NODES_PER_ELEMENT_ADDED = 2
+"""Each 3-node element adds two nodes to a bar: a bar of n elements has 2 n + 1 nodes."""
+
+_TOP_KEYS = ('name', 'description', 'model', 'duration', 'output', 'hub', 'bars', 'loads',
+             'orbit', 'solver')
+_OUTPUT_KEYS = ('decimation',)
+_HUB_KEYS = ('mass', 'inertia', 'translation', 'position', 'initial_rate', 'rotation')
+_ROTATION_KEYS = ('mode', 'axis', 'schedule')
+_BAR_KEYS = ('name', 'length', 'elements', 'section', 'connection')
+_SECTION_KEYS = ('E', 'G', 'shear_factor', 'A', 'Iy', 'Iz', 'J', 'density', 'mass_per_length',
+                 'rotary_inertia_per_length')
+_CONNECTION_KEYS = {
+    'clamp': ('type', 'point', 'direction', 'up'),
+    'free': ('type', 'position', 'direction', 'up'),
+    'hinge': ('type', 'axis', 'offset', 'initial_angle', 'limits', 'schedule'),
+}
+_LOAD_KEYS = ('target', 'bar', 'node', 'frame', 'force', 'moment', 'time_function')
+_ORBIT_KEYS = ('altitude', 'mu', 'earth_radius', 'initial_direction', 'initial_rate',
+               'gravity_gradient')
+_SOLVER_KEYS = ('scheme', 'dt', 'convergence', 'residual_tol', 'increment_tol',
+                'max_iterations', 'max_step_cuts', 'predictor', 'rotary_inertia')
+
+_E1 = (1.0, 0.0, 0.0)
+_E3 = (0.0, 0.0, 1.0)
+_ZERO3 = (0.0, 0.0, 0.0)
+_TWO_PI = 2.0 * math.pi
+# A direction shorter than this, or an `up` within this (relative) of `direction`, is rejected.
+_TINY = 1e-12
+_PARALLEL_TOL = 1e-9
+# Relative tolerance of Scenario equality (directions are re-normalised on every load).
+_EQ_RTOL = 1e-12
+_EQ_ATOL = 1e-14
+
+
+def _frozen(array):
+    """Return a read-only float copy of ``array``."""
+    out = np.array(array, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# The Scenario value
+# ----------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Section:
+    """Cross-section and material of a bar (SI).
+
+    ``E``, ``G`` [Pa]; ``shear_factor`` k [-]; ``A`` [m^2]; ``Iy``, ``Iz``, ``J`` [m^4];
+    ``rho_A`` mass per length [kg/m]; ``rho_I`` rotary inertia per length
+    ``[rho_J, rho_Iy, rho_Iz]`` [kg m], shape (3,).
+    """
+
+    E: float
+    G: float
+    shear_factor: float
+    A: float
+    Iy: float
+    Iz: float
+    J: float
+    rho_A: float
+    rho_I: np.ndarray
+
+    @property
+    def EA(self):
+        """Axial stiffness E A [N]."""
+        return self.E * self.A
+
+    @property
+    def GA(self):
+        """Shear stiffness k G A [N] (with the shear factor)."""
+        return self.shear_factor * self.G * self.A
+
+    @property
+    def GJ(self):
+        """Torsional stiffness G J [N m^2]."""
+        return self.G * self.J
+
+    @property
+    def EI_y(self):
+        """Bending stiffness about e2, E Iy [N m^2]."""
+        return self.E * self.Iy
+
+    @property
+    def EI_z(self):
+        """Bending stiffness about e3, E Iz [N m^2]."""
+        return self.E * self.Iz
+
+    @property
+    def C_N(self):
+        """Force stiffnesses ``(EA, kGA, kGA)`` along (e1, e2, e3), shape (3,) [N]."""
+        return _frozen([self.EA, self.GA, self.GA])
+
+    @property
+    def C_M(self):
+        """Moment stiffnesses ``(GJ, EI_y, EI_z)`` about (e1, e2, e3), shape (3,) [N m^2]."""
+        return _frozen([self.GJ, self.EI_y, self.EI_z])
+
+    def to_dict(self):
+        """Return the scenario mapping (mass given per length, rotary inertia as 3 values)."""
+        return {'E': self.E, 'G': self.G, 'shear_factor': self.shear_factor, 'A': self.A,
+                'Iy': self.Iy, 'Iz': self.Iz, 'J': self.J, 'mass_per_length': self.rho_A,
+                'rotary_inertia_per_length': self.rho_I.tolist()}
+
+
+@dataclass(frozen=True)
+class Clamp:
+    """Bar 0 clamped to the hub: root at ``point_B`` [m], shape (3,); section frame ``dcm_BS``.
+
+    ``dcm_BS`` (3, 3) maps S to B components; its columns are e1 (bar axis), e2 = e3 x e1, e3
+    (the ``up`` vector orthogonalised against e1), in B.
+    """
+
+    point_B: np.ndarray
+    dcm_BS: np.ndarray
+
+    def to_dict(self):
+        """Return the scenario mapping."""
+        return {'type': 'clamp', 'point': self.point_B.tolist(),
+                'direction': self.dcm_BS[:, 0].tolist(), 'up': self.dcm_BS[:, 2].tolist()}
+
+
+@dataclass(frozen=True)
+class Free:
+    """Bar 0 of a structure without a hub: root node at ``position_N`` [m], frame ``dcm_NS``."""
+
+    position_N: np.ndarray
+    dcm_NS: np.ndarray
+
+    def to_dict(self):
+        """Return the scenario mapping."""
+        return {'type': 'free', 'position': self.position_N.tolist(),
+                'direction': self.dcm_NS[:, 0].tolist(), 'up': self.dcm_NS[:, 2].tolist()}
+
+
+@dataclass(frozen=True)
+class Hinge:
+    """Bar k >= 1 hinged to the tip of bar k - 1 with a prescribed relative angle.
+
+    ``axis`` unit vector, shape (3,), in the inner bar's tip section frame; the outer bar's
+    frame is ``R_inner exp(offset skew(axis)) exp(theta(t) skew(axis))``. ``offset`` [rad];
+    ``initial_angle`` [rad]; ``limits`` (lower, upper) [rad], shape (2,); ``schedule`` gives
+    theta(t).
+    """
+
+    axis: np.ndarray
+    offset: float
+    initial_angle: float
+    limits: np.ndarray
+    schedule: object
+
+    def to_dict(self):
+        """Return the scenario mapping."""
+        return {'type': 'hinge', 'axis': self.axis.tolist(), 'offset': self.offset,
+                'initial_angle': self.initial_angle, 'limits': self.limits.tolist(),
+                'schedule': self.schedule.to_dict()}
+
+
+@dataclass(frozen=True)
+class Bar:
+    """One bar: ``name``, ``length`` [m], ``n_elements`` (3-node elements), section, connection.
+
+    Its nodes are numbered 0 (root) to ``2 n_elements`` (tip).
+    """
+
+    name: str
+    length: float
+    n_elements: int
+    section: Section
+    connection: object
+
+    @property
+    def n_nodes(self):
+        """Number of nodes along the bar, ``2 n_elements + 1``."""
+        return NODES_PER_ELEMENT_ADDED * self.n_elements + 1
+
+    def to_dict(self):
+        """Return the scenario mapping."""
+        return {'name': self.name, 'length': self.length, 'elements': self.n_elements,
+                'section': self.section.to_dict(), 'connection': self.connection.to_dict()}
+
+
+@dataclass(frozen=True)
+class Hub:
+    """The rigid hub.
+
+    ``mass`` [kg]; ``inertia_B`` (3, 3) [kg m^2] about its centre, in B; ``translation_fixed``;
+    ``position_N`` (3,) [m]; ``initial_rate_B`` (3,) [rad/s] (see config/README.md for the
+    frame it is relative to in orbit); ``rotation_mode`` 'free' or 'prescribed';
+    ``rotation_axis_B`` unit vector (3,); ``rotation_schedule`` (None unless prescribed).
+    """
+
+    mass: float
+    inertia_B: np.ndarray
+    translation_fixed: bool
+    position_N: np.ndarray
+    initial_rate_B: np.ndarray
+    rotation_mode: str
+    rotation_axis_B: np.ndarray
+    rotation_schedule: object
+
+    def to_dict(self):
+        """Return the scenario mapping (the inertia as a full 3 x 3 list)."""
+        schedule = self.rotation_schedule
+        return {'mass': self.mass, 'inertia': self.inertia_B.tolist(),
+                'translation': 'fixed' if self.translation_fixed else 'free',
+                'position': self.position_N.tolist(),
+                'initial_rate': self.initial_rate_B.tolist(),
+                'rotation': {'mode': self.rotation_mode, 'axis': self.rotation_axis_B.tolist(),
+                             'schedule': None if schedule is None else schedule.to_dict()}}
+
+
+@dataclass(frozen=True)
+class Load:
+    """An applied force and moment, scaled by ``time_function(t)``.
+
+    ``target`` 'hub' or 'node'; ``bar_index``, ``node_index`` (non-negative, None for the hub);
+    ``frame`` 'N', 'B' or 'S' (the node's section frame); ``force`` (3,) [N]; ``moment`` (3,)
+    [N m].
+    """
+
+    target: str
+    bar_index: Optional[int]
+    node_index: Optional[int]
+    frame: str
+    force: np.ndarray
+    moment: np.ndarray
+    time_function: object
+
+    def to_dict(self):
+        """Return the scenario mapping (bar and node as resolved indices)."""
+        out = {'target': self.target}
+        if self.target == 'node':
+            out.update(bar=self.bar_index, node=self.node_index)
+        out.update(frame=self.frame, force=self.force.tolist(), moment=self.moment.tolist(),
+                   time_function=self.time_function.to_dict())
+        return out
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """A circular orbit.
+
+    ``altitude`` [m], ``mu`` [m^3/s^2], ``earth_radius`` [m]; ``initial_direction_angle``
+    [rad] in the orbit plane from along-track towards radial; ``initial_rate`` 'lvlh' or
+    'inertial'; ``gravity_gradient``.
+    """
+
+    altitude: float
+    mu: float
+    earth_radius: float
+    initial_direction_angle: float
+    initial_rate: str
+    gravity_gradient: bool
+
+    @property
+    def radius(self):
+        """Orbit radius, earth_radius + altitude [m]."""
+        return self.earth_radius + self.altitude
+
+    @property
+    def mean_motion(self):
+        """Orbital rate n = sqrt(mu / r^3) [rad/s]."""
+        return math.sqrt(self.mu / self.radius ** 3)
+
+    def to_dict(self):
+        """Return the scenario mapping (the initial direction as an angle)."""
+        return {'altitude': self.altitude, 'mu': self.mu, 'earth_radius': self.earth_radius,
+                'initial_direction': self.initial_direction_angle,
+                'initial_rate': self.initial_rate, 'gravity_gradient': self.gravity_gradient}
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Time integration settings; see config/README.md for each field."""
+
+    scheme: str
+    dt: float
+    convergence: str
+    residual_tol: float
+    increment_tol: float
+    max_iterations: int
+    max_step_cuts: int
+    predictor: str
+    rotary_inertia: bool
+
+    def to_dict(self):
+        """Return the scenario mapping."""
+        return {key: getattr(self, key) for key in _SOLVER_KEYS}
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario. ``source`` is the file it came from ('' if from memory).
+
+    Two scenarios are equal when their :meth:`to_dict` mappings are (floats to a relative
+    1e-12, since directions are re-normalised on loading); ``source`` is not compared.
+    """
+
+    name: str
+    description: str
+    model: str
+    duration: float
+    decimation: int
+    hub: Optional[Hub]
+    bars: Tuple[Bar, ...]
+    loads: Tuple[Load, ...]
+    orbit: Optional[Orbit]
+    solver: SolverSettings
+    source: str
+
+    def to_dict(self):
+        """Return the full validated mapping with defaults filled, in plain Python types.
+
+        Loading a YAML dump of it gives an equal Scenario.
+        """
+        return {'name': self.name, 'description': self.description, 'model': self.model,
+                'duration': self.duration, 'output': {'decimation': self.decimation},
+                'hub': None if self.hub is None else self.hub.to_dict(),
+                'bars': [bar.to_dict() for bar in self.bars],
+                'loads': [load.to_dict() for load in self.loads],
+                'orbit': None if self.orbit is None else self.orbit.to_dict(),
+                'solver': self.solver.to_dict()}
+
+    def __eq__(self, other):
+        """Compare the :meth:`to_dict` mappings (see the class docstring)."""
+        if not isinstance(other, Scenario):
+            return NotImplemented
+        return _close(self.to_dict(), other.to_dict())
+
+    __hash__ = None
+
+
+def _close(a, b):
+    """Return True if two plain mappings are equal, floats to a relative _EQ_RTOL."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(
+            _close(a[k], b[k]) for k in a)
+    if isinstance(a, list):
+        return isinstance(b, list) and len(a) == len(b) and all(
+            _close(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, (int, float)) and not isinstance(b, bool):
+        return math.isclose(a, b, rel_tol=_EQ_RTOL, abs_tol=_EQ_ATOL)
+    return type(a) is type(b) and a == b
+
+
+# ----------------------------------------------------------------------------------------------
+# Validation
+# ----------------------------------------------------------------------------------------------
+
+def _unit(vec, path, source):
+    """Return ``vec`` normalised, or raise if it is (nearly) zero-length."""
+    norm = float(np.linalg.norm(vec))
+    if norm < _TINY:
+        raise ScenarioError(f'{path} must not be a zero-length vector, got {vec.tolist()}',
+                            source, path)
+    return vec / norm
+
+
+def _frame(f, direction_default, up_default):
+    """Return the section frame (3, 3) from ``direction`` and ``up`` of connection fields f."""
+    e1 = _unit(f.vector('direction', _frozen(direction_default)), f.path('direction'),
+               f.source)
+    up = f.vector('up', _frozen(up_default))
+    up_unit = _unit(up, f.path('up'), f.source)
+    normal = up_unit - np.dot(up_unit, e1) * e1
+    if np.linalg.norm(normal) < _PARALLEL_TOL:
+        raise ScenarioError(
+            f'{f.path("up")} must not be parallel to {f.path("direction")}, got up = '
+            f'{up.tolist()} and direction = {e1.tolist()}', f.source, f.path('up'))
+    e3 = normal / np.linalg.norm(normal)
+    return _frozen(np.column_stack([e1, np.cross(e3, e1), e3]))
+
+
+def _inertia(value, path, source):
+    """Return the hub inertia (3, 3) from [Ixx, Iyy, Izz] or a 3 x 3 list; check it is SPD."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)) and len(value) == 3 and all(
+            isinstance(row, (list, tuple)) for row in value):
+        matrix = np.array([check_vector(row, join_path(path, i), source)
+                           for i, row in enumerate(value)])
+    elif isinstance(value, (list, tuple)) and len(value) == 3:
+        matrix = np.diag(check_vector(value, path, source))
+    else:
+        raise ScenarioError(f'{path} must be [Ixx, Iyy, Izz] or a 3 x 3 list, got '
+                            f'{_describe(value)}', source, path)
+    scale = float(np.max(np.abs(matrix)))
+    if scale == 0.0 or np.max(np.abs(matrix - matrix.T)) > 1e-12 * scale:
+        raise ScenarioError(f'{path} must be symmetric positive definite, got '
+                            f'{matrix.tolist()}', source, path)
+    eigenvalues = np.linalg.eigvalsh(matrix)
+    if eigenvalues[0] <= 0.0:
+        raise ScenarioError(f'{path} must be symmetric positive definite, got '
+                            f'{matrix.tolist()} (eigenvalues {eigenvalues.tolist()})',
+                            source, path)
+    return _frozen(matrix)
+
+
+def _hub(data, source):
+    """Return the Hub of the ``hub`` mapping, or None for a missing/null hub."""
+    if data is None:
+        return None
+    f = _Fields(data, 'hub', source, _HUB_KEYS)
+    r = _Fields(f.raw('rotation', {}), 'hub.rotation', source, _ROTATION_KEYS)
+    mode = r.enum('mode', ROTATION_MODES, 'free')
+    axis = _frozen(_unit(r.vector('axis', _frozen(_E3)), r.path('axis'), source))
+    schedule = None
+    if mode == 'prescribed':
+        schedule = make_schedule(r.raw('schedule'), r.path('schedule'), source)
+    elif r.has('schedule'):
+        raise ScenarioError(f'{r.path("schedule")} is only allowed with '
+                            f'hub.rotation.mode: prescribed, got mode {mode!r}',
+                            source, r.path('schedule'))
+    initial_rate = f.vector('initial_rate', _frozen(_ZERO3))
+    if schedule is not None:
+        implied = axis * schedule.evaluate(0.0)[1]
+        if not np.allclose(initial_rate, implied, rtol=1e-12, atol=1e-12):
+            raise ScenarioError(
+                f'{f.path("initial_rate")} must equal axis * schedule rate at t = 0 '
+                f'({implied.tolist()}) when the rotation is prescribed, got '
+                f'{initial_rate.tolist()}', source, f.path('initial_rate'))
+    return Hub(mass=f.float('mass', gt=0.0),
+               inertia_B=_inertia(f.raw('inertia'), f.path('inertia'), source),
+               translation_fixed=f.enum('translation', TRANSLATIONS, 'fixed') == 'fixed',
+               position_N=f.vector('position', _frozen(_ZERO3)),
+               initial_rate_B=initial_rate, rotation_mode=mode, rotation_axis_B=axis,
+               rotation_schedule=schedule)
+
+
+def _section(data, where, source):
+    """Return the Section of a ``bars[k].section`` mapping."""
+    f = _Fields(data, where, source, _SECTION_KEYS)
+    E, G = f.float('E', gt=0.0), f.float('G', gt=0.0)
+    shear_factor = f.float('shear_factor', 5.0 / 6.0, gt=0.0)
+    A, Iy, Iz = f.float('A', gt=0.0), f.float('Iy', gt=0.0), f.float('Iz', gt=0.0)
+    J = f.float('J', Iy + Iz, gt=0.0)
+    density = f.float('density', None, gt=0.0)
+    mass_per_length = f.float('mass_per_length', None, gt=0.0)
+    if density is None and mass_per_length is None:
+        raise ScenarioError(f'{where} needs density [kg/m^3] and/or mass_per_length [kg/m]; '
+                            f'neither is given', source, f.path('density'))
+    rho_A = mass_per_length if mass_per_length is not None else density * A
+    volume_density = density if density is not None else rho_A / A
+    rho_I = volume_density * np.array([Iy + Iz, Iy, Iz])
+    if f.has('rotary_inertia_per_length'):
+        value = f.raw('rotary_inertia_per_length')
+        path = f.path('rotary_inertia_per_length')
+        if isinstance(value, (list, tuple, np.ndarray)):
+            rho_I = check_vector(value, path, source)
+            for i, x in enumerate(rho_I):
+                check_float(x, join_path(path, i), source, gt=0.0)
+        else:
+            s = check_float(value, path, source, gt=0.0)
+            rho_I = np.array([2.0 * s, s, s])
+    return Section(E=E, G=G, shear_factor=shear_factor, A=A, Iy=Iy, Iz=Iz, J=J, rho_A=rho_A,
+                   rho_I=_frozen(rho_I))
+
+
+def _connection(data, k, where, source, has_hub, duration):
+    """Return the connection of bar ``k`` (Clamp, Free or Hinge)."""
+    data = {} if data is None else data
+    if not isinstance(data, dict):
+        raise ScenarioError(f'{where} must be a mapping, got {_describe(data)}', source, where)
+    default_type = 'hinge' if k > 0 else ('clamp' if has_hub else 'free')
+    head = _Fields({'type': data.get('type')}, where, source, ('type',))
+    kind = head.enum('type', CONNECTION_TYPES, default_type)
+    type_path = head.path('type')
+    if k == 0 and kind == 'hinge':
+        raise ScenarioError(f'{type_path} must be {default_type} for bar 0 (a hinge joins bar '
+                            f"k >= 1 to the previous bar's tip), got 'hinge'", source,
+                            type_path)
+    if k > 0 and kind != 'hinge':
+        raise ScenarioError(f'{type_path} must be hinge for bar {k} (only bar 0 is clamped '
+                            f'or free), got {kind!r}', source, type_path)
+    if kind == 'clamp' and not has_hub:
+        raise ScenarioError(f"{type_path} is 'clamp' but the scenario has no hub; use free",
+                            source, type_path)
+    if kind == 'free' and has_hub:
+        raise ScenarioError(f"{type_path} is 'free' but the scenario has a hub; use clamp",
+                            source, type_path)
+    f = _Fields(data, where, source, _CONNECTION_KEYS[kind])
+    if kind == 'clamp':
+        return Clamp(point_B=f.vector('point', _frozen(_ZERO3)),
+                     dcm_BS=_frame(f, _E1, _E3))
+    if kind == 'free':
+        return Free(position_N=f.vector('position', _frozen(_ZERO3)),
+                    dcm_NS=_frame(f, _E1, _E3))
+    axis = _frozen(_unit(f.vector('axis', _frozen(_E3)), f.path('axis'), source))
+    limits = f.vector('limits', _frozen((-_TWO_PI, _TWO_PI)), n=2)
+    if not limits[0] < limits[1]:
+        raise ScenarioError(f'{f.path("limits")} must be [lower, upper] with lower < upper, '
+                            f'got {limits.tolist()}', source, f.path('limits'))
+    initial = f.float('initial_angle', 0.0)
+    if not limits[0] <= initial <= limits[1]:
+        raise ScenarioError(f'{f.path("initial_angle")} must be within limits '
+                            f'{limits.tolist()}, got {initial!r}', source,
+                            f.path('initial_angle'))
+    schedule = Hold(initial)
+    if f.has('schedule'):
+        spath = f.path('schedule')
+        schedule = make_schedule(f.raw('schedule'), spath, source)
+        start_value = schedule.evaluate(0.0)[0]
+        if not math.isclose(start_value, initial, rel_tol=1e-12, abs_tol=1e-12):
+            raise ScenarioError(f'{spath} starts at {start_value!r} rad at t = 0 but '
+                                f'initial_angle is {initial!r}; they must agree', source,
+                                spath)
+        low, high = schedule.value_range(0.0, duration)
+        if low < limits[0] or high > limits[1]:
+            raise ScenarioError(f'{spath} reaches [{low!r}, {high!r}] rad within the run '
+                                f'(0 to {duration!r} s), outside limits {limits.tolist()}',
+                                source, spath)
+    return Hinge(axis=axis, offset=f.float('offset', math.pi), initial_angle=initial,
+                 limits=limits, schedule=schedule)
+
+
+def _bars(data, source, has_hub, duration):
+    """Return the tuple of Bars of the ``bars`` list."""
+    if not isinstance(data, list) or not data:
+        raise ScenarioError(f'bars must be a non-empty list, got {_describe(data)}', source,
+                            'bars')
+    bars, names = [], {}
+    for k, item in enumerate(data):
+        where = f'bars[{k}]'
+        f = _Fields(item, where, source, _BAR_KEYS)
+        name = f.str('name', f'bar{k + 1}')
+        if name in names:
+            raise ScenarioError(f'{f.path("name")} must be unique, got {name!r} (also '
+                                f'bars[{names[name]}].name)', source, f.path('name'))
+        names[name] = k
+        bars.append(Bar(name=name, length=f.float('length', gt=0.0),
+                        n_elements=f.int('elements', 4, ge=1),
+                        section=_section(f.raw('section'), f.path('section'), source),
+                        connection=_connection(f.raw('connection', None), k,
+                                               f.path('connection'), source, has_hub,
+                                               duration)))
+    return tuple(bars)
+
+
+def _load(data, i, source, bars, has_hub):
+    """Return the Load of ``loads[i]``."""
+    where = f'loads[{i}]'
+    f = _Fields(data, where, source, _LOAD_KEYS)
+    target = f.enum('target', LOAD_TARGETS)
+    frame = f.enum('frame', LOAD_FRAMES, 'N')
+    bar_index = node_index = None
+    if target == 'hub':
+        if not has_hub:
+            raise ScenarioError(f"{f.path('target')} is 'hub' but the scenario has no hub",
+                                source, f.path('target'))
+        for key in ('bar', 'node'):
+            if f.has(key):
+                raise ScenarioError(f'{f.path(key)} is only allowed with target: node, got '
+                                    f'{f.raw(key)!r}', source, f.path(key))
+        if frame == 'S':
+            raise ScenarioError(f"{f.path('frame')} must be N or B for a hub load, got 'S'",
+                                source, f.path('frame'))
+    else:
+        bar_value = f.raw('bar')
+        names = [bar.name for bar in bars]
+        if isinstance(bar_value, str):
+            if bar_value not in names:
+                raise ScenarioError(f'{f.path("bar")} must name a bar ({", ".join(names)}), '
+                                    f'got {bar_value!r}', source, f.path('bar'))
+            bar_index = names.index(bar_value)
+        else:
+            bar_index = f.int('bar', ge=0)
+            if bar_index >= len(bars):
+                raise ScenarioError(f'{f.path("bar")} must be a bar name or an index 0 to '
+                                    f'{len(bars) - 1}, got {bar_index}', source, f.path('bar'))
+        n_nodes = bars[bar_index].n_nodes
+        node = f.int('node', -1)
+        if not -n_nodes <= node < n_nodes:
+            raise ScenarioError(f'{f.path("node")} must be in {-n_nodes} to {n_nodes - 1} '
+                                f'(bar {bars[bar_index].name!r} has {n_nodes} nodes), got '
+                                f'{node}', source, f.path('node'))
+        node_index = node % n_nodes
+        if frame == 'B' and not has_hub:
+            raise ScenarioError(f"{f.path('frame')} is 'B' but the scenario has no hub",
+                                source, f.path('frame'))
+    time_function = make_time_function(f.raw('time_function', {'type': 'constant'}),
+                                       f.path('time_function'), source)
+    return Load(target=target, bar_index=bar_index, node_index=node_index, frame=frame,
+                force=f.vector('force', _frozen(_ZERO3)),
+                moment=f.vector('moment', _frozen(_ZERO3)), time_function=time_function)
+
+
+def _orbit(data, source):
+    """Return the Orbit of the ``orbit`` mapping, or None."""
+    if data is None:
+        return None
+    f = _Fields(data, 'orbit', source, _ORBIT_KEYS)
+    direction = f.raw('initial_direction', 'along_track')
+    if isinstance(direction, str):
+        name = f.enum('initial_direction', INITIAL_DIRECTIONS, 'along_track')
+        angle = 0.0 if name == 'along_track' else math.pi / 2.0
+    elif isinstance(direction, bool) or not isinstance(direction, (int, float)):
+        raise ScenarioError(f'{f.path("initial_direction")} must be along_track, radial or an '
+                            f'angle [rad], got {_describe(direction)}', source,
+                            f.path('initial_direction'))
+    else:
+        angle = f.float('initial_direction')
+    return Orbit(altitude=f.float('altitude', gt=0.0), mu=f.float('mu', 3.986004418e14, gt=0.0),
+                 earth_radius=f.float('earth_radius', 6371000.0, gt=0.0),
+                 initial_direction_angle=angle,
+                 initial_rate=f.enum('initial_rate', INITIAL_RATES, 'lvlh'),
+                 gravity_gradient=f.bool('gravity_gradient', True))
+
+
+def _solver(data, source):
+    """Return the SolverSettings of the ``solver`` mapping."""
+    f = _Fields(data, 'solver', source, _SOLVER_KEYS)
+    return SolverSettings(
+        scheme=f.enum('scheme', SCHEMES, 'midpoint'), dt=f.float('dt', 0.1, gt=0.0),
+        convergence=f.enum('convergence', CONVERGENCE_TESTS, 'residual'),
+        residual_tol=f.float('residual_tol', 1e-8, gt=0.0),
+        increment_tol=f.float('increment_tol', 0.01, gt=0.0),
+        max_iterations=f.int('max_iterations', 25, ge=1),
+        max_step_cuts=f.int('max_step_cuts', 4, ge=0),
+        predictor=f.enum('predictor', PREDICTORS, 'report'),
+        rotary_inertia=f.bool('rotary_inertia', True))
+
+
+def _validate(data, source, default_name):
+    """Return the Scenario of the raw mapping ``data``."""
+    f = _Fields(data, '', source, _TOP_KEYS)
+    duration = f.float('duration', gt=0.0)
+    output = _Fields(f.raw('output', {}), 'output', source, _OUTPUT_KEYS)
+    hub = _hub(f.raw('hub', None), source)
+    bars = _bars(f.raw('bars'), source, hub is not None, duration)
+    loads = f.raw('loads', [])
+    if not isinstance(loads, list):
+        raise ScenarioError(f'loads must be a list, got {_describe(loads)}', source, 'loads')
+    return Scenario(
+        name=f.str('name', default_name), description=f.str('description', ''),
+        model=f.enum('model', MODELS, 'elastic'), duration=duration,
+        decimation=output.int('decimation', 1, ge=1), hub=hub, bars=bars,
+        loads=tuple(_load(item, i, source, bars, hub is not None)
+                    for i, item in enumerate(loads)),
+        orbit=_orbit(f.raw('orbit', None), source), solver=_solver(f.raw('solver', {}), source),
+        source=source or '')
+
+
+# ----------------------------------------------------------------------------------------------
+# YAML and overrides
+# ----------------------------------------------------------------------------------------------
+
+class _Loader(yaml.SafeLoader):
+    """Safe YAML loader that reads ``1e10`` as a float (YAML 1.2) and rejects duplicate keys."""
+
+    def construct_mapping(self, node, deep=False):
+        """Construct a mapping, raising on a key that appears twice."""
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == 'tag:yaml.org,2002:merge':
+                continue
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    'while constructing a mapping', node.start_mark,
+                    f'found duplicate key {key!r}', key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$'),
+    list('-+0123456789'))
+
+
+def _parse_yaml(text, source):
+    """Return the YAML document ``text``; wrap syntax errors with the line and column."""
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as err:
+        mark = getattr(err, 'problem_mark', None)
+        where = f'line {mark.line + 1}, column {mark.column + 1}: ' if mark else ''
+        problem = getattr(err, 'problem', None) or str(err)
+        raise ScenarioError(f'YAML syntax error at {where}{problem}', source) from err
+
+
+_PATH_PART = re.compile(r'^([A-Za-z_][A-Za-z0-9_]*)?((?:\[-?[0-9]+\])*)$')
+
+
+def _split_key(key):
+    """Return the tokens of a dotted key path: 'bars[0].x' and 'bars.0.x' -> ['bars', 0, 'x']."""
+    if not isinstance(key, str) or not key:
+        raise ScenarioError(f'override key must be a non-empty string, got {_describe(key)}')
+    tokens = []
+    for part in key.split('.'):
+        if re.fullmatch(r'-?[0-9]+', part):
+            tokens.append(int(part))
+            continue
+        match = _PATH_PART.match(part)
+        if not part or not match or (match.group(1) is None and not tokens):
+            raise ScenarioError(f'override key {key!r} is not a dotted key path (use, e.g., '
+                                f'solver.dt or bars[0].elements)', key=key)
+        if match.group(1) is not None:
+            tokens.append(match.group(1))
+        tokens.extend(int(i) for i in re.findall(r'\[(-?[0-9]+)\]', match.group(2)))
+    return tokens
+
+
+def _parse_overrides(overrides):
+    """Return ``[(key, tokens, value)]`` from a dict or a list of 'KEY=VALUE' strings."""
+    if overrides is None:
+        return []
+    if isinstance(overrides, dict):
+        items = list(overrides.items())
+    elif isinstance(overrides, (list, tuple)):
+        items = []
+        for item in overrides:
+            if not isinstance(item, str) or '=' not in item:
+                raise ScenarioError(f'override must be KEY=VALUE, got {item!r}')
+            key, text = item.split('=', 1)
+            items.append((key.strip(), _parse_yaml(text, f'override {item!r}')))
+    else:
+        raise ScenarioError(f'overrides must be a dict or a list of KEY=VALUE strings, got '
+                            f'{_describe(overrides)}')
+    return [(key, _split_key(key), value) for key, value in items]
+
+
+def apply_overrides(data, overrides, source=None):
+    """Return a deep copy of the raw mapping ``data`` with ``overrides`` applied.
+
+    ``overrides``: dict of dotted key path -> value, or a list of 'KEY=VALUE' strings whose
+    values are parsed as YAML. Missing mappings along the path are created; a list index must
+    exist. The result is not validated here (unknown keys are reported by validation).
+    """
+    data = copy.deepcopy(data)
+    for key, tokens, value in _parse_overrides(overrides):
+        node = data
+        for depth, token in enumerate(tokens):
+            here = _path_of(tokens[:depth])
+            last = depth == len(tokens) - 1
+            if isinstance(token, int):
+                if not isinstance(node, list):
+                    raise ScenarioError(f'override {key}: {here} is not a list, got '
+                                        f'{_describe(node)}', source, key)
+                if not -len(node) <= token < len(node):
+                    raise ScenarioError(f'override {key}: index {token} out of range, {here} '
+                                        f'has {len(node)} entries', source, key)
+            elif not isinstance(node, dict):
+                raise ScenarioError(f'override {key}: {here or "the scenario"} is not a '
+                                    f'mapping, got {_describe(node)}', source, key)
+            if last:
+                node[token] = copy.deepcopy(value)
+            elif isinstance(token, str) and node.get(token) is None:
+                node[token] = {}
+                node = node[token]
+            else:
+                node = node[token]
+    return data
+
+
+def _path_of(tokens):
+    """Return the key path string of ``tokens``."""
+    path = ''
+    for token in tokens:
+        path = join_path(path, token)
+    return path
+
+
+# ----------------------------------------------------------------------------------------------
+# Entry points
+# ----------------------------------------------------------------------------------------------
+
+def _bundled():
+    """Return the bundled scenarios: dict name -> Path."""
+    try:
+        from flex_deploy_sim.resources import bundled_scenarios
+    except ModuleNotFoundError as err:
+        # Only while resources.py is not in the tree yet: read the checkout's config/.
+        if err.name != 'flex_deploy_sim.resources':
+            raise
+        directory = Path(__file__).resolve().parent.parent / 'config' / 'scenarios'
+        return {p.stem: p for p in sorted(directory.glob('*.yaml'))}
+    return bundled_scenarios()
+
+
+def list_bundled():
+    """Return the sorted names of the bundled scenarios (file stems of config/scenarios/)."""
+    return sorted(_bundled())
+
+
+def _resolve(source):
+    """Return the Path of ``source``: an existing file, or a bundled scenario's name."""
+    if not isinstance(source, (str, Path)):
+        raise ScenarioError(f'scenario source must be a path or a bundled scenario name, got '
+                            f'{_describe(source)}')
+    path = Path(source)
+    if path.is_file():
+        return path
+    bundled = _bundled()
+    if isinstance(source, str) and source in bundled:
+        return bundled[source]
+    raise ScenarioError(f'no scenario file {str(source)!r} and no bundled scenario of that '
+                        f'name; bundled: {", ".join(sorted(bundled)) or "none"}',
+                        key=str(source))
+
+
+def scenario_from_dict(data, source=None, overrides=None):
+    """Return the validated Scenario of the raw mapping ``data`` (as read from YAML).
+
+    ``source``: the file name used in error messages and as the default ``name`` (its stem);
+    ``overrides`` as in :func:`load_scenario`. Raises ScenarioError.
+    """
+    parsed = _parse_overrides(overrides)
+    data = apply_overrides(data, overrides, source) if parsed else data
+    default_name = Path(str(source)).stem if source else 'unnamed'
+    try:
+        return _validate(data, source, default_name)
+    except ScenarioError as err:
+        culprit = next((k for k, tokens, _ in parsed if err.key is not None
+                        and _mentions(err.key, _path_of(tokens))), None)
+        if culprit is None:
+            raise
+        message = str(err)
+        if err.source and message.startswith(f'{err.source}: '):
+            message = message[len(f'{err.source}: '):]
+        raise ScenarioError(f'{message} (set by override {culprit})', err.source,
+                            err.key) from err
+
+
+def _mentions(error_key, override_path):
+    """Return True if an error at ``error_key`` lies at or below ``override_path``."""
+    return (error_key == override_path or error_key.startswith(override_path + '.')
+            or error_key.startswith(override_path + '['))
+
+
+def load_scenario(source, overrides=None):
+    """Load, override and validate a scenario.
+
+    ``source``: a path (str or Path) of a YAML file, or the name of a bundled scenario (see
+    :func:`list_bundled`). ``overrides``: a dict of dotted key path -> value, or a list of
+    'KEY=VALUE' strings with YAML values (``model=rigid``, ``solver.dt=0.05``,
+    ``bars[0].elements=8`` or ``bars.0.elements=8``), applied before validation.
+    Returns a :class:`Scenario`; raises ScenarioError.
+    """
+    path = _resolve(source)
+    name = str(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as err:
+        raise ScenarioError(f'cannot read the scenario file: {err}', name) from err
+    data = _parse_yaml(text, name)
+    if data is None:
+        raise ScenarioError('the scenario file is empty', name)
+    return scenario_from_dict(data, name, overrides)

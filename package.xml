@@ -1,0 +1,40 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>flex_deploy_sim</name>
+  <version>0.1.0</version>
+  <description>
+    Simulation of the deployment dynamics of flexible space structures (after Choi,
+    Christensen and Lee, 1986, AFOSR-85-0352), with a ROS 2 node, an MCAP recorder and a
+    batch command.
+  </description>
+  <maintainer email="maintainers@flex-deploy-sim.org">flex_deploy_sim maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- The MCAP Python library (PyPI: mcap) has no system package. The rosdep key used here
+       follows the pip-key convention (python3-<name>-pip); python3-mcap-pip was requested in
+       ros/rosdistro#46833. Packages with pip keys cannot be released on the ROS buildfarm, so
+       this package is built from source; the venv path pins mcap in requirements.txt. -->
+  <exec_depend>python3-mcap-pip</exec_depend>
+
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

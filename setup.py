@@ -1,0 +1,45 @@
+"""Setup script of the flex_deploy_sim ament_python package."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages
+from setuptools import setup
+
+package_name = 'flex_deploy_sim'
+here = os.path.dirname(os.path.abspath(__file__))
+
+
+def _files(pattern):
+    """Return the files matching ``pattern`` (relative to this directory), sorted."""
+    return sorted(
+        os.path.relpath(path, here)
+        for path in glob(os.path.join(here, pattern))
+        if os.path.isfile(path)
+    )
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config',
+         _files('config/*.yaml') + _files('config/README.md')),
+        ('share/' + package_name + '/config/scenarios', _files('config/scenarios/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='flex_deploy_sim maintainers',
+    maintainer_email='maintainers@flex-deploy-sim.org',
+    description='Deployment dynamics of flexible space structures, as a ROS 2 package.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'sim_node = flex_deploy_sim.sim_node:main',
+            'replay = flex_deploy_sim.replay:main',
+        ],
+    },
+)
