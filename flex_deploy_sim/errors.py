@@ -36,3 +36,7 @@ class ConvergenceError(FlexDeployError, RuntimeError):
 
 class CommandError(FlexDeployError, ValueError):
     """A command (hinge target, trajectory) is invalid and was rejected."""
+
+
+class RecordingError(FlexDeployError, OSError):
+    """A recording cannot be opened or written (unwritable path, full disk, bad file)."""
