@@ -35,13 +35,15 @@ def skew(v):
     v: vectors, shape (..., 3). Returns shape (..., 3, 3) with ``skew(v) @ w = v x w``.
     """
     v = np.asarray(v, dtype=float)
-    z = np.zeros(v.shape[:-1])
+    S = np.zeros(v.shape[:-1] + (3, 3))
     x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack([
-        np.stack([z, -w, y], axis=-1),
-        np.stack([w, z, -x], axis=-1),
-        np.stack([-y, x, z], axis=-1),
-    ], axis=-2)
+    S[..., 0, 1] = -w
+    S[..., 0, 2] = y
+    S[..., 1, 0] = w
+    S[..., 1, 2] = -x
+    S[..., 2, 0] = -y
+    S[..., 2, 1] = x
+    return S
 
 
 def unskew(S):
@@ -50,11 +52,11 @@ def unskew(S):
     S: matrices, shape (..., 3, 3). Returns shape (..., 3); ``unskew(skew(v)) == v``.
     """
     S = np.asarray(S, dtype=float)
-    return 0.5 * np.stack([
-        S[..., 2, 1] - S[..., 1, 2],
-        S[..., 0, 2] - S[..., 2, 0],
-        S[..., 1, 0] - S[..., 0, 1],
-    ], axis=-1)
+    v = np.empty(S.shape[:-2] + (3,))
+    v[..., 0] = S[..., 2, 1] - S[..., 1, 2]
+    v[..., 1] = S[..., 0, 2] - S[..., 2, 0]
+    v[..., 2] = S[..., 1, 0] - S[..., 0, 1]
+    return 0.5 * v
 
 
 def _angle(phi):

@@ -1,0 +1,117 @@
+"""Linearisation and modes of the current configuration (seed Part I, eq. 3.3).
+
+``(K_T - omega^2 M) phi = 0`` on the free master degrees of freedom (the same unknowns as
+the Newton iteration: the prescribed hinge angles and any fixed hub motion are not among
+them), at the current configuration and zero velocity. ``K_T`` is the tangent of the internal
+forces (and of the gravity gradient in orbit), symmetrised; ``M`` the translational
+consistent mass plus the nodes' rotary inertia, both mapped through the clamp and hinge maps.
+Rigid modes are those with ``omega^2`` below ``1e-8`` times the mean stiffness-to-mass
+ratio ``trace(K) / trace(M)``.
+
+Modal amplitudes (FORMULATION.md, "Modes and modal derivatives"): the deformation ``dq`` of a
+state relative to the rigid configuration with the same hub pose and hinge angles (node
+offsets in N, rotations by the logarithm of ``R R_rigid^T``) projected on the
+mass-normalised elastic modes, ``eta = Phi_e^T M dq`` [kg^0.5 m].
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse.linalg as spla
+
+from flex_deploy_sim import dynamics as dyn
+from flex_deploy_sim.model import rigid_chain
+from flex_deploy_sim.rotations import log_so3
+
+RIGID_TOL = 1e-8
+
+
+@dataclass(frozen=True)
+class ModalBasis:
+    """Modes of one configuration.
+
+    Attributes:
+        t: time of the configuration [s].
+        hinge_angles: hinge angles at that time [rad], shape (n_hinges,).
+        frequencies: elastic natural frequencies, ascending [rad/s], shape (n_modes,).
+        shapes: mass-normalised elastic mode shapes on the free dofs, (n_free, n_modes).
+        n_rigid: number of rigid modes found (below the elastic ones).
+        mass: the mass matrix used (n_free, n_free), dense.
+    """
+
+    t: float
+    hinge_angles: np.ndarray
+    frequencies: np.ndarray
+    shapes: np.ndarray
+    n_rigid: int
+    mass: np.ndarray
+
+
+def linearise(model, state):
+    """Return the tangent stiffness and mass ``(K_T, M)`` on the free dofs, dense arrays.
+
+    Rows and columns follow ``model.free_dofs`` (per master node: dx [m] then a spatial
+    rotation [rad]); ``K_T`` is symmetrised.
+    """
+    arm = state.x - state.x[model.master]
+    T = dyn.map_matrix(model, arm)
+    K = dyn.physical_tangent(model, state.x, state.R, 1.0, 0.0, t=state.t)
+    M = dyn.physical_tangent(model, state.x, state.R, 0.0, 1.0)
+    K_red = (T.T @ K @ T).toarray()
+    M_red = (T.T @ M @ T).toarray()
+    return 0.5 * (K_red + K_red.T), 0.5 * (M_red + M_red.T)
+
+
+def compute_modes(model, state, inputs, n_modes):
+    """Return the ``ModalBasis`` with the ``n_modes`` lowest elastic modes of ``state``."""
+    angles = inputs.hinge_motion(state.t)[0]
+    n = model.n_free
+    if model.rigid or n == 0:
+        return ModalBasis(state.t, angles, np.zeros(0), np.zeros((n, 0)), 0, np.zeros((n, n)))
+    K, M = linearise(model, state)
+    lam_ref = np.trace(K) / max(np.trace(M), 1e-300)
+    n_want = min(n, n_modes + 6)
+    if n <= 600 or n_want >= n - 1:
+        lam, phi = sla.eigh(K, M, subset_by_index=[0, n_want - 1])
+    else:
+        lam, phi = spla.eigsh(K, k=n_want, M=M, sigma=-1e-6 * lam_ref, which='LM')
+        order = np.argsort(lam)
+        lam, phi = lam[order], phi[:, order]
+    rigid = lam < RIGID_TOL * lam_ref
+    n_rigid = int(np.count_nonzero(rigid))
+    lam_e = lam[~rigid][:n_modes]
+    phi_e = phi[:, ~rigid][:, :n_modes]
+    # eigh normalises to phi^T M phi = I already; enforce it against round-off and fix signs.
+    norms = np.sqrt(np.einsum('im,ij,jm->m', phi_e, M, phi_e))
+    phi_e = phi_e / norms
+    sign = np.sign(phi_e[np.argmax(np.abs(phi_e), axis=0), np.arange(phi_e.shape[1])])
+    phi_e = phi_e * np.where(sign == 0, 1.0, sign)
+    return ModalBasis(state.t, angles, np.sqrt(np.maximum(lam_e, 0.0)), phi_e, n_rigid, M)
+
+
+def deformation(model, state, inputs):
+    """Return the deformation of ``state`` from its rigid configuration on the free dofs.
+
+    Shape (n_free,) [m, rad]; zero for the rigid model and without a hub.
+    """
+    n = model.n_free
+    if model.rigid or not model.has_hub:
+        return np.zeros(n)
+    angles = inputs.hinge_motion(state.t)[0]
+    zeros = np.zeros_like(angles)
+    d, _, _, Q, _, _ = rigid_chain(model, angles, zeros, zeros)
+    R_hub = state.R[0]
+    x_rigid = state.x[0] + d @ R_hub.T
+    R_rigid = R_hub @ Q
+    dq = np.zeros((model.n_nodes, 6))
+    dq[:, :3] = state.x - x_rigid
+    dq[:, 3:] = log_so3(state.R @ np.swapaxes(R_rigid, 1, 2))
+    dq[0] = 0.0
+    return dq.ravel()[model.free_dofs]
+
+
+def modal_amplitudes(basis, model, state, inputs):
+    """Return the elastic modal amplitudes ``eta = Phi_e^T M dq`` of ``state``, (n_modes,)."""
+    dq = deformation(model, state, inputs)
+    return basis.shapes.T @ (basis.mass @ dq)
