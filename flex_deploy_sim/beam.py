@@ -46,6 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from flex_deploy_sim.rotations import cross
 from flex_deploy_sim.rotations import dexp_so3
 from flex_deploy_sim.rotations import exp_so3
 from flex_deploy_sim.rotations import log_so3
@@ -201,7 +202,7 @@ def nodal_forces(ref, R_gp, dx_ds, N_mat, M_mat):
     m = np.einsum('egab,egb->ega', R_gp, M_mat)
     wj = ref.weights[None, :] * ref.jac                           # (n_el, n_gp)
     f = np.einsum('eg,egi,egc->eic', wj, ref.dN_ds, n)
-    xn = np.cross(dx_ds, n)
+    xn = cross(dx_ds, n)
     mom = (np.einsum('eg,egi,egc->eic', wj, ref.dN_ds, m)
            - np.einsum('eg,gi,egc->eic', wj, ref.N, xn))
     return f, mom

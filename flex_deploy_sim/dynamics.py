@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from flex_deploy_sim import beam
 from flex_deploy_sim.model import rigid_chain
-from flex_deploy_sim.rotations import exp_so3, log_so3, skew
+from flex_deploy_sim.rotations import cross, exp_so3, log_so3, skew
 
 I3 = np.eye(3)
 
@@ -102,13 +102,13 @@ def physical_kinematics(model, maps, x, R, v, W, a, A):
     alpha = np.einsum('pij,pj->pi', Rm, A[m])
     xp = x[m] + arm
     Rp = Rm @ maps.Q
-    vp = v[m] + np.cross(w, arm) + dd_N
-    ap = (a[m] + np.cross(alpha, arm) + np.cross(w, np.cross(w, arm))
-          + 2.0 * np.cross(w, dd_N) + ddd_N)
+    vp = v[m] + cross(w, arm) + dd_N
+    ap = (a[m] + cross(alpha, arm) + cross(w, cross(w, arm))
+          + 2.0 * cross(w, dd_N) + ddd_N)
     QT = np.swapaxes(maps.Q, 1, 2)
     Wm_p = np.einsum('pij,pj->pi', QT, W[m])
     Wp = Wm_p + maps.WQ
-    Ap = np.einsum('pij,pj->pi', QT, A[m]) - np.cross(maps.WQ, Wm_p) + maps.AQ
+    Ap = np.einsum('pij,pj->pi', QT, A[m]) - cross(maps.WQ, Wm_p) + maps.AQ
     return xp, Rp, vp, Wp, ap, Ap, arm
 
 
@@ -157,7 +157,7 @@ def external_loads(model, t, x, R):
         f -= n * n * (Mx - 3.0 * np.outer(Mx @ e, e))
         J_N = R @ model.J_nodes @ np.swapaxes(R, 1, 2)
         Je = J_N @ e
-        mom += 3.0 * n * n * np.cross(e, Je)
+        mom += 3.0 * n * n * cross(e, Je)
     return f, mom
 
 
@@ -279,7 +279,7 @@ def map_to_masters(model, r_x, r_m, arm):
     P = model.n_nodes
     out = np.zeros((P, 6))
     np.add.at(out[:, :3], model.master, r_x)
-    np.add.at(out[:, 3:], model.master, r_m + np.cross(arm, r_x))
+    np.add.at(out[:, 3:], model.master, r_m + cross(arm, r_x))
     return out.ravel()[model.free_dofs]
 
 
@@ -371,7 +371,7 @@ def inertia_trapezoidal(model, R, W, a, A):
     f = model.mass_nodes @ a
     JW = np.einsum('pij,pj->pi', model.J_nodes, W)
     JA = np.einsum('pij,pj->pi', model.J_nodes, A)
-    m = np.einsum('pij,pj->pi', R, JA + np.cross(W, JW))
+    m = np.einsum('pij,pj->pi', R, JA + cross(W, JW))
     return f, m
 
 

@@ -94,9 +94,11 @@ def _freeze(*arrays):
 
 
 def _solve_dense_or_sparse(K):
+    """Factorise ``K`` (dense LU up to 400 unknowns, sparse LU above); return its solver."""
     n = K.shape[0]
     if n <= 400:
-        return lambda r: sla.solve(K.toarray(), r, check_finite=False)
+        lu = sla.lu_factor(K.toarray(), check_finite=False)
+        return lambda r: sla.lu_solve(lu, r, check_finite=False)
     lu = spla.splu(K.tocsc())
     return lu.solve
 
@@ -129,6 +131,15 @@ class Stepper:
         inc_scale = np.ones((model.n_nodes, 6))
         inc_scale[:, 3:] = self.L
         self.inc_weights = inc_scale.ravel()[model.free_dofs]
+        self.reset()
+
+    def reset(self):
+        """Forget the kept tangent (``tangent_reuse``); call when the run restarts."""
+        self._factor = None
+        self._factor_dt = None
+        self._factor_age = 0
+        self._prev_rn = None
+        self.n_factorisations = 0
 
     # -- master rates from master configuration -------------------------------------------
     def _master_rates(self, s0, x1, R1, dt, inputs, t1):
@@ -199,6 +210,21 @@ class Stepper:
         return Evaluation(r=r, scale=float(scale), data=data)
 
     def _solve(self, s0, z, ev, dt):
+        reuse = self.settings.tangent_reuse
+        rn = float(np.linalg.norm(ev.r))
+        stale = (self._factor is None or self._factor_dt != dt or self._factor_age > reuse
+                 or (self._prev_rn is not None and rn > 0.3 * self._prev_rn))
+        self._prev_rn = rn
+        if reuse and not stale:
+            return -self._factor(ev.r)
+        factor = self._factorise(s0, ev, dt)
+        self.n_factorisations += 1
+        if reuse:
+            self._factor, self._factor_dt, self._factor_age = factor, dt, 0
+        return -factor(ev.r)
+
+    def _factorise(self, s0, ev, dt):
+        """Build and factorise the reduced tangent of the step equations at ``ev``."""
         model = self.model
         d = ev.data
         if self.scheme == 'trapezoidal':
@@ -232,7 +258,7 @@ class Stepper:
         # Rows carry res_weights: scale the matrix the same way.
         w = self.res_weights
         K_red = K_red.multiply(w[:, None]).tocsc()
-        return -_solve_dense_or_sparse(K_red)(ev.r)
+        return _solve_dense_or_sparse(K_red)
 
     def _apply(self, z, dz):
         model = self.model
@@ -261,6 +287,7 @@ class Stepper:
 
     def _try(self, s0, dt, inputs):
         st = self.settings
+        self._prev_rn = None
         res = newton_solve(
             evaluate=lambda z: self._evaluate(s0, z, dt, inputs),
             solve=lambda z, ev: self._solve(s0, z, ev, dt),
@@ -271,7 +298,9 @@ class Stepper:
             increment_tol=st.increment_tol, max_iterations=st.max_iterations,
             increment_norm=lambda dz: np.linalg.norm(dz * self.inc_weights))
         if not res.converged:
+            self._factor = None
             return None, res
+        self._factor_age += 1
         return self._new_state(s0, dt, res.evaluation.data), res
 
     def _new_state(self, s0, dt, d):

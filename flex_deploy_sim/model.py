@@ -34,7 +34,7 @@ import scipy.sparse as sp
 
 from flex_deploy_sim import beam
 from flex_deploy_sim.errors import ScenarioError
-from flex_deploy_sim.rotations import exp_so3
+from flex_deploy_sim.rotations import cross, exp_so3
 
 
 E1 = np.array([1.0, 0.0, 0.0])
@@ -169,24 +169,24 @@ def rigid_chain(model, angles, rates, accels):
             E = exp_so3(h.axis_S * (h.offset + angles[k - 1]))
             a = h.axis_S
             Wk_in = E.T @ Wk
-            Ak = E.T @ Ak - rates[k - 1] * np.cross(a, Wk_in) + accels[k - 1] * a
+            Ak = E.T @ Ak - rates[k - 1] * cross(a, Wk_in) + accels[k - 1] * a
             Wk = Wk_in + rates[k - 1] * a
             Qk = Qk @ E
         n = nodes.size
         s = np.linspace(0.0, model.bar_lengths[k], n)
         r_S = np.outer(s, E1)
         d[nodes] = c + r_S @ Qk.T
-        w_r = np.cross(Wk, r_S)
+        w_r = cross(Wk, r_S)
         dd[nodes] = c_d + w_r @ Qk.T
-        ddd[nodes] = c_dd + (np.cross(Ak, r_S) + np.cross(Wk, w_r)) @ Qk.T
+        ddd[nodes] = c_dd + (cross(Ak, r_S) + cross(Wk, w_r)) @ Qk.T
         Q[nodes] = Qk
         W[nodes] = Wk
         A[nodes] = Ak
         tip = E1 * model.bar_lengths[k]
-        w_t = np.cross(Wk, tip)
+        w_t = cross(Wk, tip)
         c = c + Qk @ tip
         c_d = c_d + Qk @ w_t
-        c_dd = c_dd + Qk @ (np.cross(Ak, tip) + np.cross(Wk, w_t))
+        c_dd = c_dd + Qk @ (cross(Ak, tip) + cross(Wk, w_t))
     return d, dd, ddd, Q, W, A
 
 
@@ -206,6 +206,10 @@ def build_model(scenario):
     if rigid and not has_hub:
         raise ScenarioError('model: rigid needs a hub (the rigid bars are slaved to it), '
                             'got no hub', scenario.source, 'model')
+    if not rigid and not scenario.solver.rotary_inertia:
+        raise ScenarioError('solver.rotary_inertia: false is only valid with model: rigid (the '
+                            'elastic nodes need their rotary inertia), got model: elastic',
+                            scenario.source, 'solver.rotary_inertia')
     bars = scenario.bars
     offset = 1 if has_hub else 0
     bar_nodes = []

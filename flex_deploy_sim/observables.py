@@ -11,7 +11,7 @@ import numpy as np
 
 from flex_deploy_sim import dynamics as dyn
 from flex_deploy_sim.model import rigid_chain
-from flex_deploy_sim.rotations import exp_so3, log_so3, quat_from_dcm
+from flex_deploy_sim.rotations import cross, exp_so3, log_so3, quat_from_dcm
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ def hinge_torques(model, state):
     for k, h in enumerate(model.hinges):
         nodes = h.outer_nodes
         arm = state.arm_origin[nodes] - state.arm_origin[h.outer_root]
-        m = state.reaction_m[nodes].sum(0) + np.cross(arm, state.reaction_x[nodes]).sum(0)
+        m = state.reaction_m[nodes].sum(0) + cross(arm, state.reaction_x[nodes]).sum(0)
         axis_N = state.R[h.inner_tip] @ h.axis_S
         out[k] = float(axis_N @ m)
     return out
@@ -112,7 +112,7 @@ def tip_deflection(model, state, angles):
     R_hub = state.R[0]
     delta_B = R_hub.T @ (state.x[p] - state.x[0]) - d[p]
     e_bar = Q[p][:, 0]
-    perp = np.cross(model.deploy_axis_B, e_bar)
+    perp = cross(model.deploy_axis_B, e_bar)
     nrm = np.linalg.norm(perp)
     if nrm < 1e-12:
         return float('nan')
@@ -130,7 +130,7 @@ def momenta(model, state):
         origin = state.x[0]
     else:
         origin = (model.mass_nodes @ state.x).sum(0) / model.total_mass
-    L = np.cross(state.x - origin, Mv).sum(0)
+    L = cross(state.x - origin, Mv).sum(0)
     L = L + dyn.spatial_angular_momentum(model, state.R, state.W).sum(0)
     return p, L
 

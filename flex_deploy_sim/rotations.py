@@ -46,6 +46,23 @@ def skew(v):
     return S
 
 
+def cross(a, b):
+    """Return the cross product ``a x b`` of vectors of shape (..., 3) (broadcasting).
+
+    Same result as ``numpy.cross`` on the last axis, without its axis bookkeeping, which
+    dominates for the small arrays of this package.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def unskew(S):
     """Return the axial vector of the skew-symmetric part of ``S``.
 

@@ -62,7 +62,8 @@ _LOAD_KEYS = ('target', 'bar', 'node', 'frame', 'force', 'moment', 'time_functio
 _ORBIT_KEYS = ('altitude', 'mu', 'earth_radius', 'initial_direction', 'initial_rate',
                'gravity_gradient')
 _SOLVER_KEYS = ('scheme', 'dt', 'convergence', 'residual_tol', 'increment_tol',
-                'max_iterations', 'max_step_cuts', 'predictor', 'rotary_inertia')
+                'max_iterations', 'max_step_cuts', 'predictor', 'rotary_inertia',
+                'tangent_reuse')
 
 _E1 = (1.0, 0.0, 0.0)
 _E3 = (0.0, 0.0, 1.0)
@@ -328,6 +329,7 @@ class SolverSettings:
     max_step_cuts: int
     predictor: str
     rotary_inertia: bool
+    tangent_reuse: int
 
     def to_dict(self):
         """Return the scenario mapping."""
@@ -663,7 +665,8 @@ def _solver(data, source):
         max_iterations=f.int('max_iterations', 25, ge=1),
         max_step_cuts=f.int('max_step_cuts', 4, ge=0),
         predictor=f.enum('predictor', PREDICTORS, 'report'),
-        rotary_inertia=f.bool('rotary_inertia', True))
+        rotary_inertia=f.bool('rotary_inertia', True),
+        tangent_reuse=f.int('tangent_reuse', 0, ge=0))
 
 
 def _validate(data, source, default_name):

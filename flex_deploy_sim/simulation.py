@@ -62,6 +62,7 @@ class Simulation:
     def reset(self):
         """Return to the scenario's initial state and schedules."""
         self.inputs = default_inputs(self.scenario)
+        self.stepper.reset()
         self.state = initial_state(self.model, self.inputs)
         self.last_report = None
 
