@@ -20,6 +20,7 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+import time
 import venv
 
 ROOT = Path(__file__).resolve().parent
@@ -129,17 +130,38 @@ def ensure_environment():
 def main_job(venv_python, env):
     """Run the main job with ``venv_python`` in ``env``; return its exit code.
 
-    For now: the batch command's ``info``. The simulation node (run the default scenario to
-    its end, record an MCAP file, print where it went and a summary) arrives with issue 4.
+    The simulation node on the default scenario (``config/sim_node.yaml``), as fast as
+    possible, until the scenario's duration, recording everything to
+    ``runs/main_<time>.mcap``; then a summary of the recording.
     """
-    say('main job: python -m flex_deploy_sim info')
-    result = subprocess.run([str(venv_python), '-m', 'flex_deploy_sim', 'info'],
-                            env=env, cwd=ROOT)
+    scenario = 'case1_2bar_L1_iratio5'
+    probe = subprocess.run(
+        [str(venv_python), '-c', 'from flex_deploy_sim.scenario import load_scenario; '
+         f'print(load_scenario({scenario!r}).duration)'],
+        env=env, cwd=ROOT, capture_output=True, text=True)
+    if probe.returncode != 0:
+        print(probe.stderr, file=sys.stderr)
+        return probe.returncode
+    duration = float(probe.stdout.strip())
+    runs = ROOT / 'runs'
+    runs.mkdir(exist_ok=True)
+    path = runs / time.strftime('main_%Y%m%d_%H%M%S.mcap')
+    cmd = [str(venv_python), '-m', 'flex_deploy_sim.sim_node', '--ros-args',
+           '--params-file', str(ROOT / 'config' / 'sim_node.yaml'),
+           '-p', f'scenario:={scenario}', '-p', f'duration:={duration!r}',
+           '-p', 'real_time_factor:=0.0', '-p', f'record_path:={path}']
+    say(f'main job: sim_node on {scenario} to t = {duration:g} s, recording to {path}')
+    say('$ ' + ' '.join(cmd))
+    node_env = dict(env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    t0 = time.perf_counter()
+    result = subprocess.run(cmd, env=node_env, cwd=ROOT)
+    wall = time.perf_counter() - t0
     if result.returncode != 0:
+        say(f'sim_node failed with exit code {result.returncode}')
         return result.returncode
-    say('the simulation node (default scenario to its end, MCAP recording and summary) '
-        'arrives with issue 4; until then `run` shows the package info above')
-    return 0
+    say(f'sim_node finished in {wall:.1f} s wall ({duration / wall:.1f}x real time)')
+    return subprocess.run([str(venv_python), '-m', 'flex_deploy_sim', 'summary', str(path)],
+                          env=env, cwd=ROOT).returncode
 
 
 def run_tests(venv_python, env, extra):

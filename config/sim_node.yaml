@@ -1,9 +1,21 @@
-# Parameters of the flex_deploy_sim simulation node (the node arrives with issue 4).
+# Parameters of the flex_deploy_sim simulation node (README, "ROS interface").
 # Use: ros2 run flex_deploy_sim sim_node --ros-args --params-file <this file>
+# Doubles must be written with a decimal point (0.0, not 0): ROS parameters are typed.
 sim_node:
   ros__parameters:
-    scenario: case1_2bar_L1_iratio5
-    real_time_factor: 0.0
-    publish_period: 0.5
-    duration: 0.0
-    record_path: ''
+    scenario: case1_2bar_L1_iratio5   # file path or bundled name (read-only)
+    scenario_overrides: []            # e.g. ['solver.dt=0.05', 'model=rigid'] (read-only)
+    real_time_factor: 0.0             # 1.0 = wall-clock pace, 0.0 = as fast as possible
+    publish_period: 0.5               # sim s between samples, whole solver steps, >= dt
+    tick_period: 0.02                 # wall s between stepping timer ticks
+    duration: 0.0                     # sim s, then exit; 0.0 = run until stopped
+    auto_deploy: true                 # follow the scenario's hinge schedules from t = 0
+    frame_id: world                   # world frame N (orbit frame O in orbit) (read-only)
+    hub_frame_id: hub                 # hub body frame B (read-only)
+    record_path: ''                   # MCAP file or bag folder; '' = no recording (read-only)
+    replay_commands: ''               # MCAP whose commands are re-applied (read-only)
+    modal:
+      n_modes: 4                      # elastic modes published, 1..50 (read-only)
+      recompute_angle: 0.05           # rad of hinge motion before the modes are recomputed
+    default_max_rate: 0.05            # rad/s, rate limit of a hinge target without one
+    max_accel: 0.01                   # rad/s^2, acceleration limit of hinge moves

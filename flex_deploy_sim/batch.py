@@ -88,8 +88,12 @@ class _Progress:
             self.bar.close()
 
 
-def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdout):
-    """Run a scenario to its end; write the CSV; return ``(simulation, rows)``.
+def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdout,
+              mcap_path=None):
+    """Run a scenario to its end; write the CSV (and the MCAP); return ``(simulation, rows)``.
+
+    ``mcap_path``: record every sample to this MCAP file as ``sim_node`` would (its topics,
+    stamped with sim time), through ``flex_deploy_sim.outputs`` (rclpy is imported only then).
 
     Raises:
         ScenarioError: the scenario or an override is invalid.
@@ -100,6 +104,10 @@ def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdo
     header = csv_header(len(sim.model.hinges))
     rows = []
     progress = _Progress(sim.scenario.duration, not quiet)
+    recording = None
+    if mcap_path:
+        from flex_deploy_sim.outputs import BatchRecording
+        recording = BatchRecording(sim, mcap_path, {'scenario_overrides': list(overrides or [])})
     handle = open(csv_path, 'w', newline='') if csv_path else None
     writer = csv.writer(handle) if handle else None
     if writer:
@@ -110,6 +118,8 @@ def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdo
         rows.append(row)
         if writer:
             writer.writerow([repr(float(v)) for v in row])
+        if recording:
+            recording.sample(obs)
         progress.update(obs.t)
 
     try:
@@ -118,6 +128,8 @@ def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdo
         progress.close()
         if handle:
             handle.close()
+        if recording:
+            recording.close()
     return sim, rows
 
 
@@ -152,7 +164,8 @@ def _summary(sim, rows, wall, csv_path):
 def _cmd_simulate(args):
     t0 = time.perf_counter()
     try:
-        sim, rows = run_batch(args.scenario, args.set, args.csv, args.quiet)
+        sim, rows = run_batch(args.scenario, args.set, args.csv, args.quiet,
+                              mcap_path=args.mcap)
     except FlexDeployError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 1
@@ -171,6 +184,8 @@ def add_parser(subparsers):
                    help='override a scenario key by its dotted path, e.g. model=rigid or '
                         'solver.dt=0.05 (repeatable)')
     p.add_argument('--csv', metavar='FILE', help='write the time history to FILE')
+    p.add_argument('--mcap', metavar='FILE',
+                   help='also record the run to FILE (MCAP, the topics of sim_node)')
     p.add_argument('--quiet', action='store_true', help='no progress bar and no summary')
     p.set_defaults(func=_cmd_simulate)
     return p

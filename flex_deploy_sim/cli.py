@@ -3,6 +3,8 @@
 Sub-commands:
 
 - ``info``: print the version and the bundled scenarios.
+- ``summary RUN.mcap``: print what a recording holds (topics, counts, sim-time span) and the
+  final hub angle, hinge angles and peak hinge torques.
 - ``simulate``: provided by :mod:`flex_deploy_sim.batch` (the FE core) when that module
   exists; it registers itself through ``batch.add_parser(subparsers)``.
 
@@ -33,6 +35,64 @@ def _cmd_info(args):
     return 0
 
 
+def summarize_recording(path):
+    """Return a short text summary of an MCAP recording made by ``sim_node`` or ``--mcap``."""
+    import math
+
+    from rclpy.serialization import deserialize_message
+
+    from flex_deploy_sim import recorder
+    from flex_deploy_sim.replay import message_class
+
+    counts = {}
+    t_first = t_last = None
+    last = {}
+    peak_effort = None
+    for topic, msg_type, log_ns, data, _ in recorder.read_messages(path):
+        counts[topic] = counts.get(topic, 0) + 1
+        t_first = log_ns if t_first is None else min(t_first, log_ns)
+        t_last = log_ns if t_last is None else max(t_last, log_ns)
+        if topic.endswith('/joint_states') or topic.endswith('/hub/odometry'):
+            msg = deserialize_message(data, message_class(msg_type))
+            last[topic.rsplit('/', 1)[-1]] = msg
+            if topic.endswith('/joint_states') and len(msg.effort):
+                e = [abs(v) for v in msg.effort]
+                peak_effort = e if peak_effort is None else [max(a, b)
+                                                             for a, b in zip(peak_effort, e)]
+    meta = recorder.read_metadata(path)
+    lines = [f'recording {path}']
+    if 'package' in meta:
+        lines.append(f'  written by {meta["package"].get("name", "?")} '
+                     f'{meta["package"].get("version", "?")}')
+    if t_first is not None:
+        lines.append(f'  sim time {t_first * 1e-9:g} s to {t_last * 1e-9:g} s, '
+                     f'{sum(counts.values())} messages on {len(counts)} topics')
+    for topic in sorted(counts):
+        lines.append(f'    {topic}: {counts[topic]}')
+    odom = last.get('odometry')
+    if odom is not None:
+        q = odom.pose.pose.orientation
+        yaw = 2.0 * math.atan2(q.z, q.w)
+        lines.append(f'  final hub attitude: rotation about z {yaw:+.6f} rad (wrapped)')
+    js = last.get('joint_states')
+    if js is not None:
+        for k, name in enumerate(js.name):
+            peak = f', peak |torque| {peak_effort[k]:.6g} N m' if peak_effort else ''
+            lines.append(f'  {name}: final angle {js.position[k]:.6f} rad{peak}')
+    return '\n'.join(lines)
+
+
+def _cmd_summary(args):
+    """Print the summary of a recording; return 0, or 1 when it cannot be read."""
+    from flex_deploy_sim.errors import RecordingError
+    try:
+        print(summarize_recording(args.recording))
+    except RecordingError as exc:
+        print(f'error: {exc}')
+        return 1
+    return 0
+
+
 def _add_optional_commands(subparsers):
     """Register sub-commands of modules that may not exist yet (``batch``: ``simulate``)."""
     if importlib.util.find_spec('flex_deploy_sim.batch') is not None:
@@ -50,6 +110,9 @@ def build_parser():
     subparsers.required = True
     info = subparsers.add_parser('info', help='print the version and the bundled scenarios')
     info.set_defaults(func=_cmd_info)
+    summary = subparsers.add_parser('summary', help='summarise an MCAP recording')
+    summary.add_argument('recording', help='the .mcap file')
+    summary.set_defaults(func=_cmd_summary)
     _add_optional_commands(subparsers)
     return parser
 

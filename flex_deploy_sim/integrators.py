@@ -199,12 +199,19 @@ class Stepper:
         r_x = f_in + f_int - f_ext
         r_m = m_in + m_int - m_ext
         r = dyn.map_to_masters(model, r_x, r_m, arm) * self.res_weights
-        scale = max(
+        terms = max(
             np.linalg.norm(dyn.map_to_masters(model, f_in, m_in, arm) * self.res_weights),
             np.linalg.norm(dyn.map_to_masters(model, f_int, m_int, arm) * self.res_weights),
             np.linalg.norm(dyn.map_to_masters(model, f_ext, m_ext, arm) * self.res_weights),
-            1e-9 * model.total_mass * self.L / dt ** 2,
-            self.floor / self.settings.residual_tol)
+            1e-9 * model.total_mass * self.L / dt ** 2)
+        # The residual is compared with tol * scale; the scale never lets the tolerance fall
+        # below round-off: that of the strains (self.floor) and that of summing the node
+        # terms (of total size `phys`) onto the masters.
+        tol = self.settings.residual_tol
+        phys = np.sqrt(sum(np.sum(f * f) for f in (f_in, f_int, f_ext))
+                       + sum(np.sum(m * m) for m in (m_in, m_int, m_ext)) / self.L ** 2)
+        roundoff = 100.0 * np.finfo(float).eps * np.sqrt(max(r.size, 1)) * phys
+        scale = max(terms, (self.floor + roundoff) / tol)
         data = dict(x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, arm=arm, r_x=r_x, r_m=r_m, m_in=m_in,
                     x_arm=x_arm, strains=strains1, R_master=R1m)
         return Evaluation(r=r, scale=float(scale), data=data)

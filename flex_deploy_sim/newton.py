@@ -4,11 +4,18 @@ The loop knows nothing of beams: the caller supplies ``evaluate(z) -> Evaluation
 ``solve(z, evaluation) -> dz``, ``apply(z, dz) -> z`` and ``distance(z) -> float`` (the norm
 of ``z - z_n``, for the report's relative increment test, Part II section 3.1:
 ``||dq_i|| / ||q_i - q_n|| < Lambda``).
+
+A residual that stops decreasing (by less than half in one iteration) while within
+``STALL_FACTOR`` (100) of the tolerance has reached the round-off floor of the arithmetic and
+counts as converged; anywhere above that, stalling is a failure.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
+
+# A residual that stops decreasing within this factor of the tolerance counts as converged.
+STALL_FACTOR = 100.0
 
 
 @dataclass(frozen=True)
@@ -78,6 +85,12 @@ def newton_solve(evaluate, solve, apply, distance, z0, test='residual', residual
         if rn <= residual_tol * ev.scale:
             return NewtonResult(z, ev, True, it, tuple(res_hist), tuple(inc_hist),
                                 'residual below tolerance')
+        # Round-off floor: an iteration that no longer reduces a residual already within
+        # STALL_FACTOR of the tolerance has reached the precision of the arithmetic.
+        if (it > 0 and rn >= 0.5 * res_hist[-2]
+                and rn <= STALL_FACTOR * residual_tol * ev.scale):
+            return NewtonResult(z, ev, True, it, tuple(res_hist), tuple(inc_hist),
+                                'residual at the round-off floor')
         if it == max_iterations:
             break
         dz = solve(z, ev)

@@ -1,0 +1,296 @@
+"""The publish-and-record layer shared by ``sim_node`` and the batch command's ``--mcap``.
+
+:class:`Outputs` turns observations into ROS 2 messages (:mod:`flex_deploy_sim.messages`),
+serializes each message once (``rclpy.serialization.serialize_message``), publishes those
+bytes when publishers are given and writes the same bytes to an MCAP recording
+(:class:`flex_deploy_sim.recorder.McapRecorder`) when a recorder is given. Without
+publishers it needs no ROS graph (rclpy is only used for serialization), which is how
+``python -m flex_deploy_sim simulate --mcap FILE`` writes the same file as the node.
+
+Topic names are the node's, resolved for a node ``sim_node`` in namespace ``/`` unless told
+otherwise (``~/joint_states`` is ``/sim_node/joint_states``). QoS of every topic: reliable,
+volatile, keep last 10 (see README, "ROS interface").
+"""
+
+import numpy as np
+from rclpy.serialization import serialize_message
+import yaml
+
+from flex_deploy_sim import __version__
+from flex_deploy_sim import messages
+from flex_deploy_sim.modes import compute_modes, modal_amplitudes
+from flex_deploy_sim.recorder import McapRecorder, qos_dict
+
+NODE_NAME = 'sim_node'
+
+#: State topics: key -> (name relative to the node, message type).
+STATE_TOPICS = {
+    'clock': ('/clock', 'rosgraph_msgs/msg/Clock'),
+    'odometry': ('~/hub/odometry', 'nav_msgs/msg/Odometry'),
+    'poses': ('~/bars/poses', 'geometry_msgs/msg/PoseArray'),
+    'joint_states': ('~/joint_states', 'sensor_msgs/msg/JointState'),
+    'modal_amplitudes': ('~/modal/amplitudes', 'std_msgs/msg/Float64MultiArray'),
+    'modal_frequencies': ('~/modal/frequencies', 'std_msgs/msg/Float64MultiArray'),
+    'markers': ('~/markers', 'visualization_msgs/msg/MarkerArray'),
+    'diagnostics': ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
+}
+#: Command topics: command kind (of :mod:`flex_deploy_sim.commands`) -> (name, type).
+COMMAND_TOPICS = {
+    'targets': ('~/hinge_targets', 'sensor_msgs/msg/JointState'),
+    'trajectory': ('~/hinge_trajectory', 'trajectory_msgs/msg/JointTrajectory'),
+    'array': ('~/hinge_commands', 'std_msgs/msg/Float64MultiArray'),
+}
+#: The keys published with every sample (after ``clock``, which goes out every step).
+SAMPLE_KEYS = ('odometry', 'poses', 'joint_states', 'modal_amplitudes', 'modal_frequencies',
+               'markers')
+QOS_DEPTH = 10
+#: The QoS profile of every topic, published and subscribed (as the recorder takes it).
+TOPIC_QOS = qos_dict(depth=QOS_DEPTH, reliability='reliable', durability='volatile',
+                     history='keep_last')
+
+
+def resolve_name(name, node_name=NODE_NAME, namespace='/'):
+    """Return the absolute topic name of ``name`` for a node ``node_name`` in ``namespace``.
+
+    ``~/x`` is private (``<namespace>/<node_name>/x``), ``/x`` absolute, ``x`` relative to
+    the namespace; this is what ``Node.resolve_topic_name`` returns for these names.
+    """
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    if name.startswith('~/'):
+        return f'{ns}/{node_name}/{name[2:]}'
+    if name.startswith('/'):
+        return name
+    return f'{ns}/{name}'
+
+
+def topic_names(node_name=NODE_NAME, namespace='/', resolve=None):
+    """Return ``{key: absolute topic name}`` of every state and command topic.
+
+    ``resolve``: a function of the relative name (``Node.resolve_topic_name``), default
+    :func:`resolve_name` for ``node_name`` in ``namespace``.
+    """
+    if resolve is None:
+        def resolve(name):
+            return resolve_name(name, node_name, namespace)
+    specs = dict(STATE_TOPICS)
+    specs.update(COMMAND_TOPICS)
+    return {key: resolve(name) for key, (name, _) in specs.items()}
+
+
+def topic_type(key):
+    """Return the message type (``pkg/msg/Type``) of a state topic or command kind ``key``."""
+    return {**STATE_TOPICS, **COMMAND_TOPICS}[key][1]
+
+
+def recording_metadata(sim, parameters):
+    """Return the MCAP metadata that makes a recording describe itself.
+
+    ``scenario``: ``{'yaml': <the full validated scenario>}``; ``parameters``: the node's
+    parameters as strings; ``package``: name and version.
+    """
+    return {
+        'scenario': {'yaml': yaml.safe_dump(sim.scenario.to_dict(), sort_keys=False)},
+        'parameters': {str(k): str(v) for k, v in parameters.items()},
+        'package': {'name': 'flex_deploy_sim', 'version': __version__},
+    }
+
+
+class ModalTracker:
+    """Modal amplitudes and frequencies, recomputing the modes only when the hinges moved.
+
+    ``n_modes``: elastic modes kept; ``recompute_angle`` [rad]: the basis is recomputed when
+    any hinge angle moved more than this since the last basis (and after :meth:`reset`).
+    Attribute ``recomputations`` counts the eigensolves.
+    """
+
+    def __init__(self, n_modes, recompute_angle):
+        self.n_modes = int(n_modes)
+        self.recompute_angle = float(recompute_angle)
+        self.basis = None
+        self.recomputations = 0
+
+    def reset(self):
+        """Forget the basis (after a reset of the simulation)."""
+        self.basis = None
+
+    def update(self, sim, hinge_angles):
+        """Return ``(frequencies [rad/s], amplitudes [kg^0.5 m])`` of the current state.
+
+        ``hinge_angles`` [rad], shape (n_hinges,): the current hinge angles.
+        """
+        angles = np.asarray(hinge_angles, dtype=float)
+        b = self.basis
+        if b is None or (angles.size and np.max(np.abs(angles - b.hinge_angles))
+                         > self.recompute_angle):
+            self.basis = b = compute_modes(sim.model, sim.state, sim.inputs, self.n_modes)
+            self.recomputations += 1
+        return b.frequencies, modal_amplitudes(b, sim.model, sim.state, sim.inputs)
+
+
+class Outputs:
+    """Build, serialize, publish and record the node's messages.
+
+    Args:
+        sim: the ``Simulation`` (model, scenario, state for the modal amplitudes).
+        frame_id, hub_frame_id: the world frame and the hub frame ids.
+        names: ``{key: absolute topic name}`` (default :func:`topic_names`).
+        publishers: ``{key: rclpy publisher}`` or None (record only).
+        recorder: an open ``McapRecorder`` or None; every state and command topic is added.
+        n_modes, recompute_angle: of the :class:`ModalTracker`.
+
+    Attributes:
+        recording_error: why the recording stopped early, or None.
+        last: ``{key: (stamp_ns, serialized bytes)}`` of the last message of each topic.
+    """
+
+    def __init__(self, sim, frame_id='world', hub_frame_id='hub', names=None,
+                 publishers=None, recorder=None, n_modes=4, recompute_angle=0.05):
+        self.sim = sim
+        self.frame_id = frame_id
+        self.hub_frame_id = hub_frame_id
+        self.names = dict(names) if names else topic_names()
+        self.publishers = dict(publishers or {})
+        self.recorder = recorder
+        self.recording_error = None
+        self.modal = ModalTracker(n_modes, recompute_angle)
+        self.last = {}
+        model = sim.model
+        self.hinge_names = tuple(model.hinge_names)
+        orbit = sim.scenario.orbit
+        self.mean_motion = orbit.mean_motion if orbit is not None else None
+        starts = np.cumsum([0] + [len(nodes) for nodes in model.bar_nodes])
+        self.bar_slices = [slice(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:])]
+        total_length = float(np.sum(model.bar_lengths))
+        self.hub_size = 0.1 * total_length
+        self.line_width = 0.005 * total_length
+        self.has_hub = bool(model.has_hub)
+        if recorder is not None:
+            for key in list(STATE_TOPICS) + list(COMMAND_TOPICS):
+                recorder.add_topic(self.names[key], topic_type(key), TOPIC_QOS)
+
+    # -- the one path every message takes
+
+    def emit(self, key, msg, ns):
+        """Serialize ``msg`` once, publish the bytes and record them at ``ns``; return them."""
+        data = serialize_message(msg)
+        publisher = self.publishers.get(key)
+        if publisher is not None:
+            publisher.publish(data)
+        self._record(self.names[key], data, ns)
+        self.last[key] = (ns, data)
+        return data
+
+    def _record(self, topic, data, ns):
+        rec = self.recorder
+        if rec is None or self.recording_error is not None:
+            return
+        if not rec.write(topic, data, ns):
+            self.recording_error = rec.error or 'the recording was closed'
+
+    # -- what the node and the batch call
+
+    def publish_clock(self, ns):
+        """Publish and record ``/clock`` at ``ns`` [ns]."""
+        return self.emit('clock', messages.clock(ns), ns)
+
+    def publish_sample(self, obs, ns):
+        """Publish and record the state topics of ``obs``, stamped ``ns`` [ns].
+
+        Odometry, bar poses, joint states, modal amplitudes and frequencies, markers.
+        """
+        view = messages.world_view(obs, self.mean_motion)
+        frequencies, amplitudes = self.modal.update(self.sim, obs.hinge_angles)
+        self.emit('odometry', messages.odometry(view, ns, self.frame_id, self.hub_frame_id), ns)
+        self.emit('poses', messages.pose_array(view, ns, self.frame_id), ns)
+        self.emit('joint_states', messages.joint_state(self.hinge_names, obs, ns), ns)
+        self.emit('modal_amplitudes', messages.labelled_array(amplitudes), ns)
+        self.emit('modal_frequencies', messages.labelled_array(frequencies), ns)
+        self.emit('markers', messages.markers(view, ns, self.frame_id, self.bar_slices,
+                                              self.hub_size, self.line_width, self.has_hub),
+                  ns)
+
+    def publish_diagnostics(self, ns, level, message, values):
+        """Publish and record the solver's diagnostic status (``level`` 'ok', 'warn', ...)."""
+        values = list(values) + self.recording_values()
+        return self.emit('diagnostics', messages.diagnostic_array(ns, level, message, values),
+                         ns)
+
+    def record_command(self, kind, data, ns):
+        """Record a received command's bytes on its own topic at ``ns`` (sim time) [ns]."""
+        self._record(self.names[kind], data, ns)
+
+    # -- recording state
+
+    def recording_values(self):
+        """Return the diagnostic key-values of the recording: state, path, messages."""
+        rec = self.recorder
+        if rec is None:
+            return [('recording', 'off')]
+        if self.recording_error is not None:
+            state = f'stopped: {self.recording_error}'
+        elif rec.is_open:
+            state = 'on'
+        else:
+            state = 'closed'
+        return [('recording', state), ('recording path', str(rec.path)),
+                ('recorded messages', rec.message_count)]
+
+    def close(self):
+        """Finish the recording (if any); return True if it was finished properly."""
+        if self.recorder is None:
+            return True
+        ok = self.recorder.close()
+        if not ok and self.recording_error is None:
+            self.recording_error = self.recorder.error
+        return ok
+
+
+def solver_values(obs, L0_N):
+    """Return the solver key-values of ``obs``: Newton iterations, step cuts, errors, drift.
+
+    ``L0_N``: the initial angular momentum [kg m^2/s], shape (3,). The momentum drift is
+    ``|L - L0|`` [kg m^2/s], and relative to ``|L0|`` when that is not zero; it is conserved
+    only when no external moment acts (free hub, no gravity gradient, no loads).
+    """
+    drift = float(np.linalg.norm(np.asarray(obs.angular_momentum_N) - L0_N))
+    norm0 = float(np.linalg.norm(L0_N))
+    relative = repr(drift / norm0) if norm0 > 0.0 else 'n/a (L0 = 0)'
+    return [('sim time [s]', float(obs.t)),
+            ('newton iterations', int(obs.newton_iterations)),
+            ('step cuts', int(obs.step_cuts)),
+            ('hinge constraint error [rad]', float(obs.hinge_error)),
+            ('angular momentum drift [kg m^2/s]', drift),
+            ('angular momentum drift (relative)', relative)]
+
+
+class BatchRecording:
+    """Record a batch run (no ROS graph) to MCAP through the same :class:`Outputs` path.
+
+    Every sample passed to :meth:`sample` gives ``/clock``, the state topics and a diagnostic
+    status, stamped with its sim time. Raises RecordingError if ``path`` is unwritable.
+    """
+
+    def __init__(self, sim, path, parameters=None, frame_id='world', hub_frame_id='hub'):
+        params = {'scenario': sim.scenario.name}
+        params.update(parameters or {})
+        self.recorder = McapRecorder(path, metadata=recording_metadata(sim, params))
+        self.outputs = Outputs(sim, frame_id, hub_frame_id, recorder=self.recorder)
+        self.L0_N = None
+
+    def sample(self, obs):
+        """Record ``obs`` (an ``Observation`` of the simulation being run)."""
+        ns = messages.seconds_to_ns(obs.t)
+        if self.L0_N is None:
+            self.L0_N = np.asarray(obs.angular_momentum_N, dtype=float)
+        self.outputs.publish_clock(ns)
+        self.outputs.publish_sample(obs, ns)
+        self.outputs.publish_diagnostics(ns, 'ok', 'batch run', solver_values(obs, self.L0_N))
+
+    def close(self):
+        """Finish the file; return True if it was finished properly."""
+        return self.outputs.close()
+
+    @property
+    def error(self):
+        """Why the recording stopped early, or None."""
+        return self.outputs.recording_error
