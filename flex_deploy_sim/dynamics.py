@@ -120,9 +120,7 @@ def mid_rotation(R0, R1):
 
 def scatter_nodes(model, fe):
     """Add element nodal vectors (n_el, 3, 3) into node vectors (P, 3)."""
-    out = np.zeros((model.n_nodes, 3))
-    np.add.at(out, model.elements, fe)
-    return out
+    return model.element_scatter @ fe.reshape(-1, 3)
 
 
 def external_loads(model, t, x, R):
@@ -276,10 +274,7 @@ def map_to_masters(model, r_x, r_m, arm):
 
     ``f_m += r_x,p``, ``m_m += r_m,p + arm_p x r_x,p``; returns the reduced vector (n_free,).
     """
-    P = model.n_nodes
-    out = np.zeros((P, 6))
-    np.add.at(out[:, :3], model.master, r_x)
-    np.add.at(out[:, 3:], model.master, r_m + cross(arm, r_x))
+    out = model.master_scatter @ np.hstack([r_x, r_m + cross(arm, r_x)])
     return out.ravel()[model.free_dofs]
 
 

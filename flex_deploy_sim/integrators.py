@@ -123,11 +123,12 @@ class Stepper:
         self.res_weights = dof_scale.ravel()[model.free_dofs]
         # Round-off floor of the residual: the strains carry an error of order eps, so the
         # internal forces one of eps * EA per node; a tolerance below it can never be met.
+        # (A floor a few times higher is caught by the Newton loop's stall rule.)
         if model.rigid or model.elements.size == 0:
             self.floor = 0.0
         else:
             c_max = float(np.max(np.asarray(model.ref.C_N)))
-            self.floor = 64.0 * np.finfo(float).eps * c_max * np.sqrt(model.elements.shape[0])
+            self.floor = 4.0 * np.finfo(float).eps * c_max * np.sqrt(model.elements.shape[0])
         inc_scale = np.ones((model.n_nodes, 6))
         inc_scale[:, 3:] = self.L
         self.inc_weights = inc_scale.ravel()[model.free_dofs]
@@ -138,7 +139,6 @@ class Stepper:
         self._factor = None
         self._factor_dt = None
         self._factor_age = 0
-        self._prev_rn = None
         self.n_factorisations = 0
 
     # -- master rates from master configuration -------------------------------------------
@@ -210,23 +210,25 @@ class Stepper:
         tol = self.settings.residual_tol
         phys = np.sqrt(sum(np.sum(f * f) for f in (f_in, f_int, f_ext))
                        + sum(np.sum(m * m) for m in (m_in, m_int, m_ext)) / self.L ** 2)
-        roundoff = 100.0 * np.finfo(float).eps * np.sqrt(max(r.size, 1)) * phys
+        roundoff = 4.0 * np.finfo(float).eps * np.sqrt(max(r.size, 1)) * phys
         scale = max(terms, (self.floor + roundoff) / tol)
         data = dict(x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, arm=arm, r_x=r_x, r_m=r_m, m_in=m_in,
                     x_arm=x_arm, strains=strains1, R_master=R1m)
         return Evaluation(r=r, scale=float(scale), data=data)
 
     def _solve(self, s0, z, ev, dt):
+        """Solve with the kept tangent when ``tangent_reuse`` allows; return ``(dz, fresh)``."""
         reuse = self.settings.tangent_reuse
-        rn = float(np.linalg.norm(ev.r))
-        stale = (self._factor is None or self._factor_dt != dt or self._factor_age > reuse
-                 or (self._prev_rn is not None and rn > 0.3 * self._prev_rn))
-        self._prev_rn = rn
-        if reuse and not stale:
-            return -self._factor(ev.r)
+        if (reuse and self._factor is not None and self._factor_dt == dt
+                and self._factor_age <= reuse):
+            return -self._factor(ev.r), False
+        return self._solve_fresh(s0, z, ev, dt), True
+
+    def _solve_fresh(self, s0, z, ev, dt):
+        """Solve with a tangent built at ``ev`` (kept for later steps if reuse is on)."""
         factor = self._factorise(s0, ev, dt)
         self.n_factorisations += 1
-        if reuse:
+        if self.settings.tangent_reuse:
             self._factor, self._factor_dt, self._factor_age = factor, dt, 0
         return -factor(ev.r)
 
@@ -294,10 +296,10 @@ class Stepper:
 
     def _try(self, s0, dt, inputs):
         st = self.settings
-        self._prev_rn = None
         res = newton_solve(
             evaluate=lambda z: self._evaluate(s0, z, dt, inputs),
             solve=lambda z, ev: self._solve(s0, z, ev, dt),
+            solve_fresh=lambda z, ev: self._solve_fresh(s0, z, ev, dt),
             apply=self._apply,
             distance=lambda z: self._distance(s0, z),
             z0=self._predict(s0, dt),

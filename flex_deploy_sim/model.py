@@ -123,6 +123,8 @@ class Model:
     mass_rows: np.ndarray
     mass_cols: np.ndarray
     mass_vals: np.ndarray
+    element_scatter: object
+    master_scatter: object
 
     @property
     def hinge_names(self):
@@ -323,6 +325,12 @@ def build_model(scenario):
     free_dofs = np.flatnonzero(free.ravel())
 
     elem_dofs = (6 * elements[:, :, None] + np.arange(6)[None, None, :]).reshape(-1, 18)
+    # Scatter matrices (sums as sparse products, much faster than np.add.at): element node
+    # vectors (3 n_el rows) onto nodes, and node vectors onto their masters.
+    n_en = elements.size
+    element_scatter = sp.csr_matrix((np.ones(n_en), (elements.ravel(), np.arange(n_en))),
+                                    shape=(P, n_en))
+    master_scatter = sp.csr_matrix((np.ones(P), (master, np.arange(P))), shape=(P, P))
     m_rows = mass_nodes.tocoo()
     return Model(
         scenario=scenario, rigid=rigid, n_nodes=P, has_hub=has_hub,
@@ -334,7 +342,8 @@ def build_model(scenario):
         deploy_axis_B=deploy_axis / np.linalg.norm(deploy_axis),
         hub_translation_fixed=hub_fixed, hub_rotation_prescribed=hub_presc,
         hub_axis_B=rot_axis, tip_node=int(bar_nodes[-1][-1]), elem_dofs=elem_dofs,
-        mass_rows=m_rows.row, mass_cols=m_rows.col, mass_vals=m_rows.data)
+        mass_rows=m_rows.row, mass_cols=m_rows.col, mass_vals=m_rows.data,
+        element_scatter=element_scatter, master_scatter=master_scatter)
 
 
 class _Proto:

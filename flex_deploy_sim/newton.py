@@ -7,7 +7,9 @@ of ``z - z_n``, for the report's relative increment test, Part II section 3.1:
 
 A residual that stops decreasing (by less than half in one iteration) while within
 ``STALL_FACTOR`` (100) of the tolerance has reached the round-off floor of the arithmetic and
-counts as converged; anywhere above that, stalling is a failure.
+counts as converged; so does one whose last update no longer changed the iterate (an update
+below 1e-12 of the step's motion) while the residual is below ``FLOOR_LIMIT`` (1e-6) of the
+force scale. Anywhere else, stalling is a failure.
 """
 
 from dataclasses import dataclass
@@ -16,6 +18,19 @@ import numpy as np
 
 # A residual that stops decreasing within this factor of the tolerance counts as converged.
 STALL_FACTOR = 100.0
+# ... and one whose iterate no longer changes, if the residual is below this fraction of
+# the force scale.
+FLOOR_LIMIT = 1e-6
+# A kept (stale) tangent must reduce the residual at least by this factor per iteration.
+CONTRACTION = 0.3
+
+
+def _update(apply, evaluate, z, dz):
+    """Apply ``dz`` and evaluate; return ``(z, evaluation)`` or ``(z, None)`` if not finite."""
+    if not np.all(np.isfinite(dz)):
+        return z, None
+    z_new = apply(z, dz)
+    return z_new, evaluate(z_new)
 
 
 @dataclass(frozen=True)
@@ -57,11 +72,17 @@ class NewtonResult:
 
 
 def newton_solve(evaluate, solve, apply, distance, z0, test='residual', residual_tol=1e-8,
-                 increment_tol=0.01, max_iterations=25, increment_norm=None):
+                 increment_tol=0.01, max_iterations=25, increment_norm=None,
+                 solve_fresh=None):
     """Run Newton-Raphson from ``z0``.
 
     Args:
         evaluate, solve, apply, distance: the problem's callbacks (module docstring).
+        solve_fresh: optional solver with a freshly built tangent, for a ``solve`` that may
+            use a kept (stale) one and then returns ``(dz, fresh)``. An update from a stale
+            tangent that fails to reduce the residual by ``CONTRACTION`` is discarded and
+            redone with ``solve_fresh`` from the same iterate (modified Newton with a
+            safeguard).
         z0: the predictor.
         test: ``'residual'`` (``||r|| <= residual_tol * scale``) or ``'increment'`` (the
             report's test with ``Lambda = increment_tol``, followed by one more evaluation so
@@ -87,20 +108,30 @@ def newton_solve(evaluate, solve, apply, distance, z0, test='residual', residual
                                 'residual below tolerance')
         # Round-off floor: an iteration that no longer reduces a residual already within
         # STALL_FACTOR of the tolerance has reached the precision of the arithmetic.
-        if (it > 0 and rn >= 0.5 * res_hist[-2]
-                and rn <= STALL_FACTOR * residual_tol * ev.scale):
+        # So has one whose last update was below round-off relative to the step's motion
+        # (the iterate no longer changes), provided the residual is small (FLOOR_LIMIT).
+        if it > 0 and rn >= 0.5 * res_hist[-2] and (
+                rn <= STALL_FACTOR * residual_tol * ev.scale
+                or (inc_hist[-1] < 1e-12 and rn <= FLOOR_LIMIT * ev.scale)):
             return NewtonResult(z, ev, True, it, tuple(res_hist), tuple(inc_hist),
                                 'residual at the round-off floor')
         if it == max_iterations:
             break
-        dz = solve(z, ev)
-        if not np.all(np.isfinite(dz)):
+        if solve_fresh is None:
+            dz, fresh = solve(z, ev), True
+        else:
+            dz, fresh = solve(z, ev)
+        z_new, ev_new = _update(apply, evaluate, z, dz)
+        if not fresh and not (ev_new is not None
+                              and np.linalg.norm(ev_new.r) <= CONTRACTION * rn):
+            dz = solve_fresh(z, ev)
+            z_new, ev_new = _update(apply, evaluate, z, dz)
+        if ev_new is None:
             return NewtonResult(z, ev, False, it + 1, tuple(res_hist), tuple(inc_hist),
                                 'non-finite increment')
-        z = apply(z, dz)
+        z, ev = z_new, ev_new
         ratio = float(norm(dz)) / max(float(distance(z)), 1e-300)
         inc_hist.append(ratio)
-        ev = evaluate(z)
         if test == 'increment' and ratio < increment_tol:
             rn = float(np.linalg.norm(ev.r))
             res_hist.append(rn)

@@ -82,22 +82,29 @@ def _angle(phi):
 
 
 def _coefficients(a):
-    """Return sin(a)/a, (1-cos a)/a^2 and (a-sin a)/a^3 for angles ``a`` of shape (...)."""
+    """Return sin(a)/a, (1-cos a)/a^2 and (a-sin a)/a^3 for angles ``a`` of shape (...).
+
+    The Taylor series are evaluated everywhere (most angles here are small increments) and
+    replaced by the closed forms only where the angle is large enough for them to be exact.
+    """
+    a = np.asarray(a, dtype=float)
+    shape = a.shape
+    a = a.reshape(-1)
     a2 = a * a
-    small = a < _SMALL
-    small3 = a < _SMALL_CUBIC
-    safe = np.where(small, 1.0, a)
-    safe3 = np.where(small3, 1.0, a)
-    sinc = np.where(small, 1.0 - a2 / 6.0 * (1.0 - a2 / 20.0), np.sin(safe) / safe)
-    half = 0.5 * safe
-    # (1 - cos a)/a^2 written as 0.5 (sin(a/2)/(a/2))^2 to avoid cancellation.
-    cosc = np.where(small, 0.5 - a2 / 24.0 * (1.0 - a2 / 30.0),
-                    0.5 * (np.sin(half) / half) ** 2)
-    sinc3 = np.where(
-        small3,
-        1.0 / 6.0 - a2 / 120.0 + a2 * a2 / 5040.0 - a2 * a2 * a2 / 362880.0,
-        (safe3 - np.sin(safe3)) / safe3 ** 3)
-    return sinc, cosc, sinc3
+    sinc = 1.0 - a2 / 6.0 * (1.0 - a2 / 20.0)
+    cosc = 0.5 - a2 / 24.0 * (1.0 - a2 / 30.0)
+    sinc3 = 1.0 / 6.0 - a2 / 120.0 + a2 * a2 / 5040.0 - a2 * a2 * a2 / 362880.0
+    big = np.flatnonzero(a >= _SMALL)
+    if big.size:
+        ab = a[big]
+        sinc[big] = np.sin(ab) / ab
+        # (1 - cos a)/a^2 written as 0.5 (sin(a/2)/(a/2))^2 to avoid cancellation.
+        cosc[big] = 0.5 * (np.sin(0.5 * ab) / (0.5 * ab)) ** 2
+        big3 = np.flatnonzero(a >= _SMALL_CUBIC)
+        if big3.size:
+            ab = a[big3]
+            sinc3[big3] = (ab - np.sin(ab)) / ab ** 3
+    return sinc.reshape(shape), cosc.reshape(shape), sinc3.reshape(shape)
 
 
 def exp_so3(phi):
@@ -107,10 +114,19 @@ def exp_so3(phi):
     Returns shape (..., 3, 3). Accurate to round-off for all angles, including near zero.
     """
     phi = np.asarray(phi, dtype=float)
-    sinc, cosc, _ = _coefficients(_angle(phi))
-    S = skew(phi)
-    eye = np.broadcast_to(np.eye(3), S.shape)
-    return eye + sinc[..., None, None] * S + cosc[..., None, None] * (S @ S)
+    a = _angle(phi)
+    sinc, cosc, _ = _coefficients(a)
+    # exp(S) = I + sinc S + cosc S^2 with S^2 = phi phi^T - a^2 I.
+    R = (cosc * a * a * -1.0 + 1.0)[..., None, None] * np.eye(3) + \
+        cosc[..., None, None] * (phi[..., :, None] * phi[..., None, :])
+    sp = sinc[..., None] * phi
+    R[..., 0, 1] -= sp[..., 2]
+    R[..., 0, 2] += sp[..., 1]
+    R[..., 1, 0] += sp[..., 2]
+    R[..., 1, 2] -= sp[..., 0]
+    R[..., 2, 0] -= sp[..., 1]
+    R[..., 2, 1] += sp[..., 0]
+    return R
 
 
 def log_so3(R):

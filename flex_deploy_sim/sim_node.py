@@ -472,7 +472,7 @@ class SimNode(Node):
         """Take one solver step (after due replayed commands); return False on failure."""
         self._apply_due_replay()
         try:
-            obs = self.sim.step()
+            self.sim.advance()
         except ConvergenceError as exc:
             self._fail(exc)
             return False
@@ -480,7 +480,7 @@ class SimNode(Node):
         ns = self.clock_ns()
         self._publish_clock(ns)
         if self.sim.state.step_index % self._publish_every == 0 or self._duration_reached():
-            self._publish_sample(obs, ns)
+            self._publish_sample(self.sim.observe(), ns)
         return True
 
     def _publish_clock(self, ns):

@@ -70,8 +70,8 @@ class Simulation:
         """Replace the time-dependent inputs (for example after a hinge command)."""
         self.inputs = inputs
 
-    def step(self):
-        """Advance one solver step; return the new ``Observation``.
+    def advance(self):
+        """Advance one solver step without computing observables.
 
         Raises:
             ConvergenceError: the step failed after all step cuts; ``state`` is unchanged
@@ -86,6 +86,10 @@ class Simulation:
                 f'after {report.step_cuts} step cuts ({report.iterations} Newton iterations; '
                 f'{report.reason}; last residual history {list(last)})', report)
         self.state = new
+
+    def step(self):
+        """Advance one solver step like ``advance`` and return the new ``Observation``."""
+        self.advance()
         return self.observe()
 
     def observe(self):
@@ -105,9 +109,10 @@ class Simulation:
             callback(out[0])
         n = 0
         while self.state.t < end - 1e-9 * self.dt:
-            obs = self.step()
+            self.advance()
             n += 1
             if n % dec == 0 or self.state.t >= end - 1e-9 * self.dt:
+                obs = self.observe()
                 out.append(obs)
                 if callback:
                     callback(obs)

@@ -52,8 +52,12 @@ def test_newton_reports_failure_without_returning_convergence():
     assert 'no convergence' in res.reason
 
 
-def test_newton_accepts_a_round_off_floor_only_near_the_tolerance():
-    """A residual stuck at a floor counts as converged within 100x the tolerance only."""
+def test_newton_accepts_a_round_off_floor_only_when_small():
+    """A residual stuck at a floor counts as converged only near round-off.
+
+    Within 100x the tolerance, or (the iterate no longer changing) below 1e-6 of the scale;
+    a floor of 1e-3 of the scale is a failure.
+    """
     def make(floor):
         def evaluate(z):
             return Evaluation(r=np.array([max(abs(z[0] - 1.0), floor)]), scale=1.0)
@@ -62,8 +66,10 @@ def test_newton_accepts_a_round_off_floor_only_near_the_tolerance():
     args = (lambda z, ev: np.array([1.0 - z[0]]), lambda z, dz: z + dz, lambda z: 1.0,
             np.array([0.0]))
     near = newton_solve(make(5e-11), *args, residual_tol=1e-12)
-    far = newton_solve(make(1e-9), *args, residual_tol=1e-12, max_iterations=5)
+    still = newton_solve(make(1e-9), *args, residual_tol=1e-12)
+    far = newton_solve(make(1e-3), *args, residual_tol=1e-12, max_iterations=5)
     assert near.converged and 'round-off' in near.reason
+    assert still.converged and 'round-off' in still.reason
     assert not far.converged
 
 

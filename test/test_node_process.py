@@ -8,10 +8,8 @@ end it with exit code 0.
 """
 
 import os
-import shutil
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
@@ -21,36 +19,16 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from test_package import _base_env, _ros2_run_resolve, _run_env, PACKAGE_SOURCES, PKG, ROOT
+from test_package import _ros2_run_resolve, _run_env, colcon_build, PKG
 
 DOMAIN_ID = 10 + 47 + os.getpid() % 40       # 57..96: apart from test_node.py's 13..52
 DISCOVERY_TIMEOUT = 60.0                     # >= 20 s: discovery across processes
-BUILD_TIMEOUT = 600
 
 
 @pytest.fixture(scope='module')
 def installed(tmp_path_factory):
     """Build a copy of the package with colcon; return its install prefix."""
-    ws = tmp_path_factory.mktemp('node_ws')
-    dest = ws / 'src' / PKG
-    dest.mkdir(parents=True)
-    for name in PACKAGE_SOURCES:
-        src = ROOT / name
-        if src.is_dir():
-            shutil.copytree(src, dest / name,
-                            ignore=shutil.ignore_patterns('__pycache__', '*.pyc'))
-        elif src.is_file():
-            shutil.copy2(src, dest / name)
-    env = _base_env()
-    env['AMENT_PREFIX_PATH'] = sys.prefix
-    env['COLCON_HOME'] = str(ws / 'colcon_home')
-    result = subprocess.run(
-        [sys.executable, '-m', 'colcon', '--log-base', str(ws / 'log'), 'build',
-         '--base-paths', str(ws / 'src'), '--build-base', str(ws / 'build'),
-         '--install-base', str(ws / 'install')],
-        cwd=ws, env=env, capture_output=True, text=True, timeout=BUILD_TIMEOUT)
-    assert result.returncode == 0, result.stdout + result.stderr
-    return ws / 'install' / PKG
+    return colcon_build(tmp_path_factory.mktemp('node_ws'))
 
 
 def test_installed_sim_node_publishes_and_stops_on_sigint(installed, monkeypatch, tmp_path):

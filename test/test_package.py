@@ -76,10 +76,11 @@ def test_package_xml_catkin_pkg():
 
 # --- colcon build and ros2-run-style resolution -----------------------------------------------
 
-@pytest.fixture(scope='module')
-def colcon_install(tmp_path_factory):
-    """Build a copy of the package with colcon; return the package's install prefix."""
-    ws = tmp_path_factory.mktemp('colcon_ws')
+def colcon_build(ws):
+    """Build a copy of the package with colcon in workspace ``ws``; return its install prefix.
+
+    Also used by test_node_process.py.
+    """
     dest = ws / 'src' / PKG
     dest.mkdir(parents=True)
     for name in PACKAGE_SOURCES:
@@ -102,6 +103,12 @@ def colcon_install(tmp_path_factory):
     prefix = ws / 'install' / PKG
     assert prefix.is_dir(), f'no isolated install prefix {prefix}:\n{result.stdout}'
     return prefix
+
+
+@pytest.fixture(scope='module')
+def colcon_install(tmp_path_factory):
+    """Build a copy of the package with colcon; return the package's install prefix."""
+    return colcon_build(tmp_path_factory.mktemp('colcon_ws'))
 
 
 def _install_site_packages(prefix):
