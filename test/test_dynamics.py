@@ -404,3 +404,38 @@ def test_step_cuts_rescue_a_hard_step():
         cuts += sim.last_report.step_cuts
     assert cuts > 0
     assert sim.t == pytest.approx(4.0)
+
+
+def test_gravity_gradient_pitch_libration_period():
+    """Check the gravity-gradient pitch libration period of a rigid deployed structure.
+
+    Near the radial direction it librates at ``omega^2 = 3 n^2 (I_yy - I_xx) / I_zz`` (body x
+    along the bars), to 1 %: Case 2 geometry held straight, hub free, released 0.05 rad from
+    radial at the LVLH rate (classical gravity-gradient libration, e.g. Hughes, Spacecraft
+    Attitude Dynamics, section 9.3). Half a period later it is 2 x 0.05 rad away.
+    """
+    eps = 0.05
+    sc = load_scenario('case2_2bar_L1_mratio02', [
+        'model=rigid', f'bars[1].connection.initial_angle={np.pi}',
+        f'bars[1].connection.schedule={{type: hold, value: {np.pi}}}',
+        f'orbit.initial_direction={np.pi / 2 + eps}', 'solver.dt=5.0', 'duration=4000'])
+    sim = Simulation(sc)
+    model = sim.model
+    x = sim.state.x - (model.mass_nodes @ sim.state.x).sum(0) / model.total_mass
+    E = x.T @ (model.mass_nodes @ x)
+    J_N = np.einsum('pij,pjk,plk->il', sim.state.R, model.J_nodes, sim.state.R)
+    I_N = np.trace(E) * np.eye(3) - E + J_N
+    R_B = sim.state.R[0]
+    I_B = R_B.T @ I_N @ R_B
+    n = sc.orbit.mean_motion
+    omega = n * np.sqrt(3.0 * (I_B[1, 1] - I_B[0, 0]) / I_B[2, 2])
+    obs = sim.run()
+    t = np.array([o.t for o in obs])
+    psi = np.array([o.hub_angle for o in obs])
+    k = int(np.argmax(np.abs(psi)))            # the far turning point, half a period in
+    assert 0 < k < len(psi) - 1
+    # Parabola through the three samples around the minimum: half a period.
+    a, b, _ = np.polyfit(t[k - 1:k + 2], psi[k - 1:k + 2], 2)
+    t_half = -b / (2.0 * a)
+    assert t_half == pytest.approx(np.pi / omega, rel=1e-2)
+    assert abs(psi[k]) == pytest.approx(2.0 * eps, rel=2e-2)
