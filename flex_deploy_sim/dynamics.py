@@ -197,24 +197,24 @@ def internal_forces_averaged(model, strains0, x0, R0, x1, R1):
     if model.rigid or model.elements.size == 0:
         return np.zeros((P, 3)), np.zeros((P, 3)), None
     el = model.elements
-    ref = model.ref
-    s1 = beam.strains(ref, x1[el], R1[el])
-    xm = 0.5 * (x0 + x1)
-    Rm = mid_rotation(R0, R1)
-    sm = beam.strains(ref, xm[el], Rm[el])
-    N_mat = _c(ref.C_N) * 0.5 * (strains0.Gamma + s1.Gamma)
-    M_mat = _c(ref.C_M) * 0.5 * (strains0.K + s1.K)
-    f, m = beam.nodal_forces(ref, sm.R_gp, sm.dx_ds, N_mat, M_mat)
+    f, m, s1 = _averaged_element_forces(model.ref, strains0.Gamma, strains0.K, x0[el], R0[el],
+                                        x1[el], R1[el])
     return scatter_nodes(model, f), scatter_nodes(model, m), s1
 
 
 def _averaged_element_forces(ref, Gamma0, K0, x0e, R0e, x1e, R1e):
-    """Stacked element forces ``[f_1, m_1, ..., m_3]`` (n_el, 18) of the midpoint scheme."""
+    """Return element forces ``f``, moments ``m`` (n_el, 3, 3) and end strains (midpoint)."""
     s1 = beam.strains(ref, x1e, R1e)
     sm = beam.strains(ref, 0.5 * (x0e + x1e), mid_rotation(R0e, R1e))
     N_mat = _c(ref.C_N) * 0.5 * (Gamma0 + s1.Gamma)
     M_mat = _c(ref.C_M) * 0.5 * (K0 + s1.K)
     f, m = beam.nodal_forces(ref, sm.R_gp, sm.dx_ds, N_mat, M_mat)
+    return f, m, s1
+
+
+def _stacked_averaged_forces(*args):
+    """Return the midpoint element forces stacked as ``[f_1, m_1, ..., m_3]`` (n_el, 18)."""
+    f, m, _ = _averaged_element_forces(*args)
     return np.concatenate([f, m], axis=-1).reshape(f.shape[0], 18)
 
 
@@ -242,8 +242,8 @@ def averaged_tangent(model, strains0, x0, R0, x1, R1):
 
     G0, K0 = rep(strains0.Gamma), rep(strains0.K)
     x0b, R0b, x1b, R1b = rep(x0[el]), rep(R0[el]), rep(x1[el]), rep(R1[el])
-    r_p = _averaged_element_forces(big, G0, K0, x0b, R0b, *beam.perturb(x1b, R1b, du))
-    r_m = _averaged_element_forces(big, G0, K0, x0b, R0b, *beam.perturb(x1b, R1b, -du))
+    r_p = _stacked_averaged_forces(big, G0, K0, x0b, R0b, *beam.perturb(x1b, R1b, du))
+    r_m = _stacked_averaged_forces(big, G0, K0, x0b, R0b, *beam.perturb(x1b, R1b, -du))
     d = (r_p - r_m).reshape(18, n_el, 18) / (2.0 * h.T[:, :, None])
     return np.transpose(d, (1, 2, 0))
 

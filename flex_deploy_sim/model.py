@@ -46,7 +46,7 @@ class HingeDef:
 
     Attributes:
         index: hinge number k (0-based); it joins bar k and bar k + 1.
-        name: hinge name, ``'<outer bar name>_hinge'``... see ``Model.hinge_names``.
+        name: hinge name, the outer bar's name followed by ``_hinge`` (``bar2_hinge``).
         inner_tip: physical node index of the inner bar's tip.
         outer_root: physical node index of the outer bar's root.
         axis_S: unit hinge axis in the inner bar's tip section frame, shape (3,).
