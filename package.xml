@@ -24,6 +24,8 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <!-- numba compiles the element kernels; without it the numpy versions run (slower). -->
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- The MCAP Python library (PyPI: mcap) has no system package. The rosdep key used here
        follows the pip-key convention (python3-<name>-pip); python3-mcap-pip was requested in

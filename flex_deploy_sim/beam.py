@@ -46,10 +46,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from flex_deploy_sim.jit import kernels as _kernels
 from flex_deploy_sim.rotations import cross
 from flex_deploy_sim.rotations import dexp_so3
 from flex_deploy_sim.rotations import exp_so3
 from flex_deploy_sim.rotations import log_so3
+
 
 _G2 = 1.0 / np.sqrt(3.0)
 _G3 = np.sqrt(0.6)
@@ -174,7 +176,17 @@ def strains(ref, x, R):
 
     x: nodal positions, shape (n_el, 3, 3) [m]; R: nodal dcm_NS, shape (n_el, 3, 3, 3).
     Crisfield-Jelenic interpolation relative to the middle node (module docstring).
+    Runs the compiled kernel (``_kernels``) when numba is installed, else ``strains_numpy``.
     """
+    if _kernels is None:
+        return strains_numpy(ref, x, R)
+    c = np.ascontiguousarray
+    return Strains(*_kernels.strains(c(R, dtype=float), c(x, dtype=float), ref.N, ref.dN_ds,
+                                     ref.Gamma0, ref.K0))
+
+
+def strains_numpy(ref, x, R):
+    """Return the :class:`Strains` of ``(x, R)``: the vectorised numpy reference version."""
     R_r = R[:, 1]
     rel = np.einsum('eba,eibc->eiac', R_r, R)
     psi_n = log_so3(rel)                                        # (n_el, 3, 3)
@@ -197,7 +209,19 @@ def nodal_forces(ref, R_gp, dx_ds, N_mat, M_mat):
     geometry (R_gp, dx_ds) and the stresses may come from different configurations (for
     example a mid-step geometry and averaged strains); ``sum f_a = 0`` always, and
     ``sum (x_a x f_a + m_a) = 0`` when ``dx_ds`` is the tangent interpolated from ``x``.
+    Runs the compiled kernel when numba is installed, else ``nodal_forces_numpy``.
     """
+    if _kernels is None:
+        return nodal_forces_numpy(ref, R_gp, dx_ds, N_mat, M_mat)
+    c = np.ascontiguousarray
+    wj = c(ref.weights[None, :] * ref.jac)
+    return _kernels.nodal_forces(c(R_gp, dtype=float), c(dx_ds, dtype=float),
+                                 c(N_mat, dtype=float), c(M_mat, dtype=float), wj,
+                                 ref.dN_ds, ref.N)
+
+
+def nodal_forces_numpy(ref, R_gp, dx_ds, N_mat, M_mat):
+    """Return the internal nodal forces and moments: the vectorised numpy reference version."""
     n = np.einsum('egab,egb->ega', R_gp, N_mat)
     m = np.einsum('egab,egb->ega', R_gp, M_mat)
     wj = ref.weights[None, :] * ref.jac                           # (n_el, n_gp)

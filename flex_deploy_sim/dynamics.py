@@ -278,8 +278,24 @@ def map_to_masters(model, r_x, r_m, arm):
     return out.ravel()[model.free_dofs]
 
 
+# Physical systems up to this many dofs are assembled as dense arrays (bincount), larger
+# ones as sparse matrices: below it, scipy.sparse's per-call overhead dominates.
+DENSE_MAX_DOFS = 600
+
+
+def assemble(rows, cols, vals, shape):
+    """Sum COO triplets into a dense array (small) or a CSC matrix (large)."""
+    if shape[0] <= DENSE_MAX_DOFS:
+        flat = np.bincount(rows * shape[1] + cols, weights=vals, minlength=shape[0] * shape[1])
+        return flat.reshape(shape)
+    return sp.coo_matrix((vals, (rows, cols)), shape=shape).tocsc()
+
+
 def map_matrix(model, arm):
-    """Sparse map T (6P, n_free) from free master increments to physical increments."""
+    """Return the map T (6P, n_free) from free master increments to physical increments.
+
+    Dense for small models, sparse for large ones (``assemble``).
+    """
     P = model.n_nodes
     m = model.master
     p_idx = np.arange(P)
@@ -294,16 +310,16 @@ def map_matrix(model, arm):
             rows.append(6 * p_idx + i)
             cols.append(6 * m + 3 + j)
             vals.append(-S[:, i, j])
-    rows = np.concatenate(rows)
-    cols = np.concatenate(cols)
-    vals = np.concatenate(vals)
-    T = sp.csc_matrix(sp.coo_matrix((vals, (rows, cols)), shape=(6 * P, 6 * P)))
+    T = assemble(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+                 (6 * P, 6 * P))
     return T[:, model.free_dofs]
 
 
 def physical_tangent(model, x, R, c_K, c_M, t=None, r_x=None, arm=None, c_arm=1.0,
                      K_e=None, rot_blocks=None):
-    """Sparse physical tangent (6P, 6P): stiffness x ``c_K`` + mass x ``c_M`` (+ map term).
+    """Return the physical tangent (6P, 6P): stiffness x ``c_K`` + mass x ``c_M`` (+ map term).
+
+    Dense for small models, sparse for large ones (``assemble``).
 
     Args:
         x, R: configuration at which the element tangents are taken.
@@ -356,9 +372,8 @@ def physical_tangent(model, x, R, c_K, c_M, t=None, r_x=None, arm=None, c_arm=1.
                 rows.append(6 * m + 3 + i)
                 cols.append(6 * m + 3 + j)
                 vals.append(G[:, i, j])
-    K = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(6 * P, 6 * P))
-    return K.tocsc()
+    return assemble(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+                    (6 * P, 6 * P))
 
 
 def inertia_trapezoidal(model, R, W, a, A):

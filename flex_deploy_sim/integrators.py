@@ -94,10 +94,9 @@ def _freeze(*arrays):
 
 
 def _solve_dense_or_sparse(K):
-    """Factorise ``K`` (dense LU up to 400 unknowns, sparse LU above); return its solver."""
-    n = K.shape[0]
-    if n <= 400:
-        lu = sla.lu_factor(K.toarray(), check_finite=False)
+    """Factorise ``K`` (dense LU for a dense array, sparse LU otherwise); return its solver."""
+    if isinstance(K, np.ndarray):
+        lu = sla.lu_factor(K, check_finite=False)
         return lambda r: sla.lu_solve(lu, r, check_finite=False)
     lu = spla.splu(K.tocsc())
     return lu.solve
@@ -128,7 +127,7 @@ class Stepper:
             self.floor = 0.0
         else:
             c_max = float(np.max(np.asarray(model.ref.C_N)))
-            self.floor = 4.0 * np.finfo(float).eps * c_max * np.sqrt(model.elements.shape[0])
+            self.floor = 16.0 * np.finfo(float).eps * c_max * np.sqrt(model.elements.shape[0])
         inc_scale = np.ones((model.n_nodes, 6))
         inc_scale[:, 3:] = self.L
         self.inc_weights = inc_scale.ravel()[model.free_dofs]
@@ -263,10 +262,13 @@ class Stepper:
         K = dyn.physical_tangent(model, xK, RK, c_K, c_M, t=t_K, r_x=d['r_x'], arm=d['arm'],
                                  c_arm=c_arm, K_e=K_e, rot_blocks=rot)
         T = dyn.map_matrix(model, d['arm'])
-        K_red = (T.T @ K @ T)
+        K_red = T.T @ K @ T
         # Rows carry res_weights: scale the matrix the same way.
         w = self.res_weights
-        K_red = K_red.multiply(w[:, None]).tocsc()
+        if isinstance(K_red, np.ndarray):
+            K_red = w[:, None] * K_red
+        else:
+            K_red = K_red.multiply(w[:, None]).tocsc()
         return _solve_dense_or_sparse(K_red)
 
     def _apply(self, z, dz):
@@ -412,7 +414,7 @@ def initial_state(model, inputs, t0=0.0):
     if model.n_free:
         K = dyn.physical_tangent(model, x, R, 0.0, 1.0)
         T = dyn.map_matrix(model, arm)
-        sol = -_solve_dense_or_sparse((T.T @ K @ T).tocsc())(r)
+        sol = -_solve_dense_or_sparse(T.T @ K @ T)(r)
         full = np.zeros(P * 6)
         full[model.free_dofs] = sol
         full = full.reshape(-1, 6)

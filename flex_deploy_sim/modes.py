@@ -58,9 +58,14 @@ def linearise(model, state):
     T = dyn.map_matrix(model, arm)
     K = dyn.physical_tangent(model, state.x, state.R, 1.0, 0.0, t=state.t)
     M = dyn.physical_tangent(model, state.x, state.R, 0.0, 1.0)
-    K_red = (T.T @ K @ T).toarray()
-    M_red = (T.T @ M @ T).toarray()
+    K_red = _dense(T.T @ K @ T)
+    M_red = _dense(T.T @ M @ T)
     return 0.5 * (K_red + K_red.T), 0.5 * (M_red + M_red.T)
+
+
+def _dense(A):
+    """Return ``A`` as a dense array."""
+    return A if isinstance(A, np.ndarray) else A.toarray()
 
 
 def compute_modes(model, state, inputs, n_modes):

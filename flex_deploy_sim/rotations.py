@@ -23,6 +23,8 @@ double precision near zero, where the closed forms lose digits to cancellation.
 
 import numpy as np
 
+from flex_deploy_sim.jit import kernels
+
 # Angle below which the Taylor series of the coefficient functions are used [rad].
 _SMALL = 1e-2
 # Angle below which the series of (a - sin a) / a^3 and of the dexp-inverse term are used.
@@ -107,7 +109,7 @@ def _coefficients(a):
     return sinc.reshape(shape), cosc.reshape(shape), sinc3.reshape(shape)
 
 
-def exp_so3(phi):
+def exp_so3_numpy(phi):
     """Return the rotation matrix ``exp(skew(phi))`` (Rodrigues' formula).
 
     phi: rotation vectors, shape (..., 3) [rad], any magnitude.
@@ -129,7 +131,7 @@ def exp_so3(phi):
     return R
 
 
-def log_so3(R):
+def log_so3_numpy(R):
     """Return the rotation vector ``phi`` with ``exp_so3(phi) == R`` and ``|phi| <= pi``.
 
     R: rotation matrices, shape (..., 3, 3). Returns shape (..., 3) [rad].
@@ -158,6 +160,37 @@ def log_so3(R):
         sign = np.where(np.sum(n * vp, axis=-1) < 0.0, -1.0, 1.0)
         phi[near_pi] = (sign * a[near_pi])[:, None] * n
     return phi
+
+
+# Arrays of at least this many rotations go to the compiled loops of ``_kernels`` (when
+# numba is installed); smaller ones stay with numpy, whose call overhead is then no larger.
+_JIT_MIN = 8
+
+
+def exp_so3(phi):
+    """Return the rotation matrix ``exp(skew(phi))`` (Rodrigues' formula).
+
+    phi: rotation vectors, shape (..., 3) [rad], any magnitude. Returns shape (..., 3, 3).
+    Same result as ``exp_so3_numpy`` (the reference), from compiled loops for large arrays.
+    """
+    phi = np.asarray(phi, dtype=float)
+    if kernels is None or phi.size < 3 * _JIT_MIN:
+        return exp_so3_numpy(phi)
+    flat = np.ascontiguousarray(phi.reshape(-1, 3))
+    return kernels.exp_many(flat).reshape(phi.shape[:-1] + (3, 3))
+
+
+def log_so3(R):
+    """Return the rotation vector ``phi`` with ``exp_so3(phi) == R`` and ``|phi| <= pi``.
+
+    R: rotation matrices, shape (..., 3, 3). Returns shape (..., 3) [rad]. Same result as
+    ``log_so3_numpy`` (the reference), from compiled loops for large arrays.
+    """
+    R = np.asarray(R, dtype=float)
+    if kernels is None or R.size < 9 * _JIT_MIN:
+        return log_so3_numpy(R)
+    flat = np.ascontiguousarray(R.reshape(-1, 3, 3))
+    return kernels.log_many(flat).reshape(R.shape[:-2] + (3,))
 
 
 def dexp_so3(phi):
