@@ -17,7 +17,6 @@ recorded time, so a re-simulation takes exactly the same steps.
 import argparse
 from collections import deque
 import dataclasses
-import importlib
 import math
 from pathlib import Path
 import signal
@@ -45,6 +44,7 @@ from flex_deploy_sim import outputs as out_mod
 from flex_deploy_sim.commands import COMMAND_KINDS, HingeCommander
 from flex_deploy_sim.errors import CommandError, ConvergenceError, FlexDeployError
 from flex_deploy_sim.recorder import McapRecorder, read_messages, read_metadata
+from flex_deploy_sim.replay import message_class
 from flex_deploy_sim.schedules import Hold
 from flex_deploy_sim.simulation import Simulation
 
@@ -230,12 +230,6 @@ def descriptor(spec):
         d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
                                         step=1)]
     return d
-
-
-def message_class(msg_type):
-    """Return the Python class of ``pkg/msg/Type``."""
-    pkg, _, name = msg_type.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
 class SimNode(Node):
