@@ -94,6 +94,66 @@ def _log(R, out):
 
 
 @njit(cache=True)
+def _strains_one(Re, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out):
+    """Strains of one element into the given (n_gp, ...) arrays (see ``strains``)."""
+    n_gp = N.shape[0]
+    psi_n = np.empty((3, 3))
+    rel = np.empty((3, 3))
+    E = np.empty((3, 3))
+    tmp = np.empty(3)
+    psi = np.empty(3)
+    dpsi = np.empty(3)
+    dx = np.empty(3)
+    Rr = Re[1]
+    for i in range(3):
+        for a in range(3):
+            for c in range(3):
+                s = 0.0
+                for b in range(3):
+                    s += Rr[b, a] * Re[i, b, c]
+                rel[a, c] = s
+        _log(rel, tmp)
+        psi_n[i, 0] = tmp[0]
+        psi_n[i, 1] = tmp[1]
+        psi_n[i, 2] = tmp[2]
+    for g in range(n_gp):
+        for c in range(3):
+            psi[c] = 0.0
+            dpsi[c] = 0.0
+            dx[c] = 0.0
+        for i in range(3):
+            for c in range(3):
+                psi[c] += N[g, i] * psi_n[i, c]
+                dpsi[c] += dNe[g, i] * psi_n[i, c]
+                dx[c] += dNe[g, i] * xe[i, c]
+        _exp(psi, E)
+        for a in range(3):
+            for c in range(3):
+                s = 0.0
+                for b in range(3):
+                    s += Rr[a, b] * E[b, c]
+                Rgp[g, a, c] = s
+        # k = T(psi)^T psi' = psi' - cosc psi x psi' + sinc3 psi x (psi x psi')
+        ang = math.sqrt(psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2])
+        _, cosc, sinc3 = _coefficients(ang)
+        c0 = psi[1] * dpsi[2] - psi[2] * dpsi[1]
+        c1 = psi[2] * dpsi[0] - psi[0] * dpsi[2]
+        c2 = psi[0] * dpsi[1] - psi[1] * dpsi[0]
+        cc0 = psi[1] * c2 - psi[2] * c1
+        cc1 = psi[2] * c0 - psi[0] * c2
+        cc2 = psi[0] * c1 - psi[1] * c0
+        Kap[g, 0] = dpsi[0] - cosc * c0 + sinc3 * cc0 - K0e[g, 0]
+        Kap[g, 1] = dpsi[1] - cosc * c1 + sinc3 * cc1 - K0e[g, 1]
+        Kap[g, 2] = dpsi[2] - cosc * c2 + sinc3 * cc2 - K0e[g, 2]
+        for a in range(3):
+            s = 0.0
+            for b in range(3):
+                s += Rgp[g, b, a] * dx[b]
+            Gam[g, a] = s - G0e[g, a]
+            dx_out[g, a] = dx[a]
+
+
+@njit(cache=True)
 def strains(R, x, N, dN_ds, Gamma0, K0):
     """Return ``(Gamma, K, R_gp, dx_ds)`` exactly as ``beam.strains`` (numpy) defines them.
 
@@ -105,58 +165,40 @@ def strains(R, x, N, dN_ds, Gamma0, K0):
     K = np.empty((n_el, n_gp, 3))
     R_gp = np.empty((n_el, n_gp, 3, 3))
     dx_ds = np.empty((n_el, n_gp, 3))
-    psi_n = np.empty((3, 3))
-    rel = np.empty((3, 3))
-    E = np.empty((3, 3))
-    tmp = np.empty(3)
     for e in range(n_el):
-        Rr = R[e, 1]
-        for i in range(3):
-            for a in range(3):
-                for c in range(3):
-                    s = 0.0
-                    for b in range(3):
-                        s += Rr[b, a] * R[e, i, b, c]
-                    rel[a, c] = s
-            _log(rel, tmp)
-            psi_n[i, 0] = tmp[0]
-            psi_n[i, 1] = tmp[1]
-            psi_n[i, 2] = tmp[2]
-        for g in range(n_gp):
-            psi = np.zeros(3)
-            dpsi = np.zeros(3)
-            dx = np.zeros(3)
-            for i in range(3):
-                for c in range(3):
-                    psi[c] += N[g, i] * psi_n[i, c]
-                    dpsi[c] += dN_ds[e, g, i] * psi_n[i, c]
-                    dx[c] += dN_ds[e, g, i] * x[e, i, c]
-            _exp(psi, E)
-            for a in range(3):
-                for c in range(3):
-                    s = 0.0
-                    for b in range(3):
-                        s += Rr[a, b] * E[b, c]
-                    R_gp[e, g, a, c] = s
-            # k = T(psi)^T psi' = psi' - cosc psi x psi' + sinc3 psi x (psi x psi')
-            ang = math.sqrt(psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2])
-            _, cosc, sinc3 = _coefficients(ang)
-            c0 = psi[1] * dpsi[2] - psi[2] * dpsi[1]
-            c1 = psi[2] * dpsi[0] - psi[0] * dpsi[2]
-            c2 = psi[0] * dpsi[1] - psi[1] * dpsi[0]
-            cc0 = psi[1] * c2 - psi[2] * c1
-            cc1 = psi[2] * c0 - psi[0] * c2
-            cc2 = psi[0] * c1 - psi[1] * c0
-            K[e, g, 0] = dpsi[0] - cosc * c0 + sinc3 * cc0 - K0[e, g, 0]
-            K[e, g, 1] = dpsi[1] - cosc * c1 + sinc3 * cc1 - K0[e, g, 1]
-            K[e, g, 2] = dpsi[2] - cosc * c2 + sinc3 * cc2 - K0[e, g, 2]
-            for a in range(3):
-                s = 0.0
-                for b in range(3):
-                    s += R_gp[e, g, b, a] * dx[b]
-                Gamma[e, g, a] = s - Gamma0[e, g, a]
-                dx_ds[e, g, a] = dx[a]
+        _strains_one(R[e], x[e], N, dN_ds[e], Gamma0[e], K0[e], Gamma[e], K[e], R_gp[e],
+                     dx_ds[e])
     return Gamma, K, R_gp, dx_ds
+
+
+@njit(cache=True)
+def _forces_one(Rgp, dx, Nm, Mm, wje, dNe, N, f, mom):
+    """Nodal forces and moments of one element into ``f``, ``mom`` (3, 3), zeroed here."""
+    n_gp = N.shape[0]
+    for i in range(3):
+        for c in range(3):
+            f[i, c] = 0.0
+            mom[i, c] = 0.0
+    for g in range(n_gp):
+        n0 = Rgp[g, 0, 0] * Nm[g, 0] + Rgp[g, 0, 1] * Nm[g, 1] + Rgp[g, 0, 2] * Nm[g, 2]
+        n1 = Rgp[g, 1, 0] * Nm[g, 0] + Rgp[g, 1, 1] * Nm[g, 1] + Rgp[g, 1, 2] * Nm[g, 2]
+        n2 = Rgp[g, 2, 0] * Nm[g, 0] + Rgp[g, 2, 1] * Nm[g, 1] + Rgp[g, 2, 2] * Nm[g, 2]
+        m0 = Rgp[g, 0, 0] * Mm[g, 0] + Rgp[g, 0, 1] * Mm[g, 1] + Rgp[g, 0, 2] * Mm[g, 2]
+        m1 = Rgp[g, 1, 0] * Mm[g, 0] + Rgp[g, 1, 1] * Mm[g, 1] + Rgp[g, 1, 2] * Mm[g, 2]
+        m2 = Rgp[g, 2, 0] * Mm[g, 0] + Rgp[g, 2, 1] * Mm[g, 1] + Rgp[g, 2, 2] * Mm[g, 2]
+        xn0 = dx[g, 1] * n2 - dx[g, 2] * n1
+        xn1 = dx[g, 2] * n0 - dx[g, 0] * n2
+        xn2 = dx[g, 0] * n1 - dx[g, 1] * n0
+        w = wje[g]
+        for i in range(3):
+            d = w * dNe[g, i]
+            sh = w * N[g, i]
+            f[i, 0] += d * n0
+            f[i, 1] += d * n1
+            f[i, 2] += d * n2
+            mom[i, 0] += d * m0 - sh * xn0
+            mom[i, 1] += d * m1 - sh * xn1
+            mom[i, 2] += d * m2 - sh * xn2
 
 
 @njit(cache=True)
@@ -166,36 +208,106 @@ def nodal_forces(R_gp, dx_ds, N_mat, M_mat, wj, dN_ds, N):
     wj: (n_el, n_gp) Gauss weight times Jacobian; the other arrays as in ``beam``.
     """
     n_el = R_gp.shape[0]
-    n_gp = N.shape[0]
-    f = np.zeros((n_el, 3, 3))
-    mom = np.zeros((n_el, 3, 3))
-    n = np.empty(3)
-    m = np.empty(3)
+    f = np.empty((n_el, 3, 3))
+    mom = np.empty((n_el, 3, 3))
     for e in range(n_el):
-        for g in range(n_gp):
-            for a in range(3):
-                sn = 0.0
-                sm = 0.0
-                for b in range(3):
-                    sn += R_gp[e, g, a, b] * N_mat[e, g, b]
-                    sm += R_gp[e, g, a, b] * M_mat[e, g, b]
-                n[a] = sn
-                m[a] = sm
-            t = dx_ds[e, g]
-            xn0 = t[1] * n[2] - t[2] * n[1]
-            xn1 = t[2] * n[0] - t[0] * n[2]
-            xn2 = t[0] * n[1] - t[1] * n[0]
-            w = wj[e, g]
-            for i in range(3):
-                d = w * dN_ds[e, g, i]
-                s = w * N[g, i]
-                f[e, i, 0] += d * n[0]
-                f[e, i, 1] += d * n[1]
-                f[e, i, 2] += d * n[2]
-                mom[e, i, 0] += d * m[0] - s * xn0
-                mom[e, i, 1] += d * m[1] - s * xn1
-                mom[e, i, 2] += d * m[2] - s * xn2
+        _forces_one(R_gp[e], dx_ds[e], N_mat[e], M_mat[e], wj[e], dN_ds[e], N, f[e], mom[e])
     return f, mom
+
+
+@njit(cache=True)
+def _averaged_forces_one(x0e, R0e, xp, Rp, G0s, K0s, CN, CM, N, dNe, G0e, K0e, wje, work,
+                         out):
+    """Stacked midpoint forces ``[f_1, m_1, ..., m_3]`` (18,) of one element into ``out``.
+
+    As ``dynamics._averaged_element_forces``: stresses from the averaged strains of the
+    start (``G0s``, ``K0s``) and of the end state ``(xp, Rp)``, acting through the midpoint
+    geometry (positions averaged, rotations halfway along their geodesic).
+    """
+    Gam1, Kap1, Rgp1, dx1, Gm, Km, Rgpm, dxm, Nm, Mm, xm, Rm, rel, th, E, f, mom = work
+    _strains_one(Rp, xp, N, dNe, G0e, K0e, Gam1, Kap1, Rgp1, dx1)
+    for i in range(3):
+        for a in range(3):
+            xm[i, a] = 0.5 * (x0e[i, a] + xp[i, a])
+            for c in range(3):
+                s = 0.0
+                for b in range(3):
+                    s += R0e[i, b, a] * Rp[i, b, c]
+                rel[a, c] = s
+        _log(rel, th)
+        th[0] *= 0.5
+        th[1] *= 0.5
+        th[2] *= 0.5
+        _exp(th, E)
+        for a in range(3):
+            for c in range(3):
+                s = 0.0
+                for b in range(3):
+                    s += R0e[i, a, b] * E[b, c]
+                Rm[i, a, c] = s
+    _strains_one(Rm, xm, N, dNe, G0e, K0e, Gm, Km, Rgpm, dxm)
+    n_gp = N.shape[0]
+    for g in range(n_gp):
+        for c in range(3):
+            Nm[g, c] = CN[c] * 0.5 * (G0s[g, c] + Gam1[g, c])
+            Mm[g, c] = CM[c] * 0.5 * (K0s[g, c] + Kap1[g, c])
+    _forces_one(Rgpm, dxm, Nm, Mm, wje, dNe, N, f, mom)
+    for i in range(3):
+        for c in range(3):
+            out[6 * i + c] = f[i, c]
+            out[6 * i + 3 + c] = mom[i, c]
+
+
+@njit(cache=True)
+def averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, Gamma0, K0, wj, hx, hth):
+    """Return the central-difference tangent (n_el, 18, 18) of the midpoint forces.
+
+    The same differences as ``dynamics.averaged_tangent`` (numpy): dof k of node a perturbed
+    by +-h (translation ``hx[e]``, spatial spin ``hth``), column k = (r+ - r-) / (2 h).
+    """
+    n_el = x0.shape[0]
+    n_gp = N.shape[0]
+    K = np.empty((n_el, 18, 18))
+    work = (np.empty((n_gp, 3)), np.empty((n_gp, 3)), np.empty((n_gp, 3, 3)),
+            np.empty((n_gp, 3)), np.empty((n_gp, 3)), np.empty((n_gp, 3)),
+            np.empty((n_gp, 3, 3)), np.empty((n_gp, 3)), np.empty((n_gp, 3)),
+            np.empty((n_gp, 3)), np.empty((3, 3)), np.empty((3, 3, 3)), np.empty((3, 3)),
+            np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)))
+    xp = np.empty((3, 3))
+    Rp = np.empty((3, 3, 3))
+    r_plus = np.empty(18)
+    r_minus = np.empty(18)
+    spin = np.zeros(3)
+    E = np.empty((3, 3))
+    for e in range(n_el):
+        for k in range(18):
+            a = k // 6
+            c = k % 6
+            h = hx[e] if c < 3 else hth
+            for sgn in range(2):
+                sign = 1.0 if sgn == 0 else -1.0
+                xp[:, :] = x1[e]
+                Rp[:, :, :] = R1[e]
+                if c < 3:
+                    xp[a, c] += sign * h
+                else:
+                    spin[0] = 0.0
+                    spin[1] = 0.0
+                    spin[2] = 0.0
+                    spin[c - 3] = sign * h
+                    _exp(spin, E)
+                    for i in range(3):
+                        for j in range(3):
+                            s = 0.0
+                            for b in range(3):
+                                s += E[i, b] * R1[e, a, b, j]
+                            Rp[a, i, j] = s
+                out = r_plus if sgn == 0 else r_minus
+                _averaged_forces_one(x0[e], R0[e], xp, Rp, G0s[e], K0s[e], C_N[e], C_M[e],
+                                     N, dN_ds[e], Gamma0[e], K0[e], wj[e], work, out)
+            for r in range(18):
+                K[e, r, k] = (r_plus[r] - r_minus[r]) / (2.0 * h)
+    return K
 
 
 @njit(cache=True)

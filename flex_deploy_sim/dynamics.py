@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from flex_deploy_sim import beam
+from flex_deploy_sim.jit import kernels
 from flex_deploy_sim.model import rigid_chain
 from flex_deploy_sim.rotations import cross, exp_so3, log_so3, skew
 
@@ -219,12 +220,28 @@ def _stacked_averaged_forces(*args):
 
 
 def averaged_tangent(model, strains0, x0, R0, x1, R1):
-    """Element tangents (n_el, 18, 18) of the midpoint internal forces w.r.t. the end state.
+    """Return the element tangents (n_el, 18, 18) of the midpoint internal forces.
 
-    Central differences batched like ``beam.tangent``, of the very function the residual
-    uses (``internal_forces_averaged``), so Newton converges quadratically also when the
-    configuration turns a lot within a step.
+    The derivative with respect to the end state, by central differences of the very
+    function the residual uses (``internal_forces_averaged``), so Newton converges
+    quadratically also when the configuration turns a lot within a step. Compiled loops
+    (``_kernels.averaged_tangent``) when numba is installed, else ``averaged_tangent_numpy``.
     """
+    if kernels is None:
+        return averaged_tangent_numpy(model, strains0, x0, R0, x1, R1)
+    el = model.elements
+    ref = model.ref
+    c = np.ascontiguousarray
+    wj = c(ref.weights[None, :] * ref.jac)
+    return kernels.averaged_tangent(
+        c(x0[el]), c(R0[el]), c(x1[el]), c(R1[el]), c(strains0.Gamma), c(strains0.K),
+        c(np.broadcast_to(ref.C_N, (el.shape[0], 3))),
+        c(np.broadcast_to(ref.C_M, (el.shape[0], 3))), ref.N, ref.dN_ds, ref.Gamma0,
+        ref.K0, wj, beam.FD_STEP_TRANSLATION * ref.length, beam.FD_STEP_ROTATION)
+
+
+def averaged_tangent_numpy(model, strains0, x0, R0, x1, R1):
+    """Return ``averaged_tangent`` by batched numpy differences (the reference version)."""
     el = model.elements
     ref = model.ref
     n_el = el.shape[0]

@@ -54,3 +54,23 @@ def test_compiled_exp_and_log_match_the_numpy_reference():
     R = rotations.exp_so3(phi)
     assert np.abs(R - rotations.exp_so3_numpy(phi)).max() < 1e-14
     assert np.abs(rotations.log_so3(R) - rotations.log_so3_numpy(R)).max() < 1e-12
+
+
+def test_compiled_midpoint_tangent_matches_the_numpy_reference():
+    """Check the compiled midpoint tangent against the numpy one (1e-9 relative).
+
+    Same differences, so only round-off in the differenced forces separates them; on a
+    turning Case 1 state.
+    """
+    from flex_deploy_sim import dynamics
+    from flex_deploy_sim.simulation import Simulation
+    sim = Simulation('case1_2bar_L1_iratio5', ['bars[0].elements=2', 'bars[1].elements=2'])
+    for _ in range(20):
+        sim.advance()
+    s0 = sim.state
+    x1 = s0.x + 0.01
+    R1 = exp_so3(np.array([0.01, 0.02, -0.03])) @ s0.R
+    args = (sim.model, s0.strains, s0.x, s0.R, x1, R1)
+    K_np = dynamics.averaged_tangent_numpy(*args)
+    K_jit = dynamics.averaged_tangent(*args)
+    assert np.abs(K_jit - K_np).max() <= 1e-9 * np.abs(K_np).max()
