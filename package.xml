@@ -26,6 +26,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <!-- numba compiles the element kernels; without it the numpy versions run (slower). -->
   <exec_depend>python3-numba</exec_depend>
+  <!-- threadpoolctl caps BLAS at one thread for the small dense factorisations. -->
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- The MCAP Python library (PyPI: mcap) has no system package. The rosdep key used here
        follows the pip-key convention (python3-<name>-pip); python3-mcap-pip was requested in

@@ -297,7 +297,7 @@ def map_to_masters(model, r_x, r_m, arm):
 
 # Physical systems up to this many dofs are assembled as dense arrays (bincount), larger
 # ones as sparse matrices: below it, scipy.sparse's per-call overhead dominates.
-DENSE_MAX_DOFS = 600
+DENSE_MAX_DOFS = 300
 
 
 def assemble(rows, cols, vals, shape):

@@ -1,9 +1,18 @@
-"""The compiled kernels when numba is installed, else None: ``from ...jit import kernels``.
+"""Speed settings: the compiled kernels (``kernels``) and the BLAS thread count.
 
-Set ``FLEX_DEPLOY_SIM_NO_JIT=1`` to use the numpy reference versions everywhere.
+``kernels`` is the ``_kernels`` module when numba is installed, else None; set
+``FLEX_DEPLOY_SIM_NO_JIT=1`` to use the numpy reference versions everywhere.
+
+``limit_blas_threads()`` caps BLAS at ``FLEX_DEPLOY_SIM_BLAS_THREADS`` threads (default 1;
+0 leaves BLAS alone). The solver's dense factorisations are small (up to a few hundred
+unknowns), where threads only cost: on the project's 2-core machine an LU of 198 unknowns
+took 10.5 ms with OpenBLAS's two threads and 0.28 ms with one. The cap applies to the whole
+process (threadpoolctl); ``Simulation`` calls it once.
 """
 
 import os
+
+from threadpoolctl import threadpool_limits
 
 kernels = None
 if not os.environ.get('FLEX_DEPLOY_SIM_NO_JIT'):
@@ -11,3 +20,14 @@ if not os.environ.get('FLEX_DEPLOY_SIM_NO_JIT'):
         from flex_deploy_sim import _kernels as kernels
     except ImportError:          # numba not installed: the numpy versions serve
         kernels = None
+
+
+_BLAS_LIMIT = []
+
+
+def limit_blas_threads():
+    """Cap the BLAS threads of this process (see the module docstring), once."""
+    if _BLAS_LIMIT:
+        return
+    n = int(os.environ.get('FLEX_DEPLOY_SIM_BLAS_THREADS', '1'))
+    _BLAS_LIMIT.append(threadpool_limits(limits=n, user_api='blas') if n > 0 else None)

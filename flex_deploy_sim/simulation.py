@@ -8,6 +8,7 @@ the same code path.
 from flex_deploy_sim.dynamics import Inputs
 from flex_deploy_sim.errors import ConvergenceError
 from flex_deploy_sim.integrators import initial_state, Stepper
+from flex_deploy_sim.jit import limit_blas_threads
 from flex_deploy_sim.model import build_model
 from flex_deploy_sim.observables import observe
 from flex_deploy_sim.scenario import load_scenario, Scenario
@@ -37,6 +38,7 @@ class Simulation:
     """
 
     def __init__(self, scenario, overrides=None):
+        limit_blas_threads()
         if not isinstance(scenario, Scenario):
             scenario = load_scenario(scenario, overrides)
         self.scenario = scenario
