@@ -308,6 +308,17 @@ def assemble(rows, cols, vals, shape):
     return sp.coo_matrix((vals, (rows, cols)), shape=shape).tocsc()
 
 
+def map_to_masters_many(model, fx, fm, arm):
+    """Map k sets of node vectors at once (``map_to_masters`` of each): (k, n_free).
+
+    fx, fm: forces and moments, shape (k, P, 3); one sparse product for all k.
+    """
+    k, P = fx.shape[0], fx.shape[1]
+    F = np.concatenate([fx, fm + cross(arm[None], fx)], axis=-1)          # (k, P, 6)
+    out = model.master_scatter @ F.transpose(1, 0, 2).reshape(P, 6 * k)
+    return out.reshape(P, k, 6).transpose(1, 0, 2).reshape(k, 6 * P)[:, model.free_dofs]
+
+
 def map_matrix(model, arm):
     """Return the map T (6P, n_free) from free master increments to physical increments.
 

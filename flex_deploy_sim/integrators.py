@@ -197,12 +197,12 @@ class Stepper:
             arm = 0.5 * (arm0 + arm1)
         r_x = f_in + f_int - f_ext
         r_m = m_in + m_int - m_ext
-        r = dyn.map_to_masters(model, r_x, r_m, arm) * self.res_weights
-        terms = max(
-            np.linalg.norm(dyn.map_to_masters(model, f_in, m_in, arm) * self.res_weights),
-            np.linalg.norm(dyn.map_to_masters(model, f_int, m_int, arm) * self.res_weights),
-            np.linalg.norm(dyn.map_to_masters(model, f_ext, m_ext, arm) * self.res_weights),
-            1e-9 * model.total_mass * self.L / dt ** 2)
+        parts = dyn.map_to_masters_many(model, np.stack([r_x, f_in, f_int, f_ext]),
+                                        np.stack([r_m, m_in, m_int, m_ext]), arm)
+        parts *= self.res_weights
+        r = parts[0]
+        terms = max(float(np.max(np.sqrt(np.sum(parts[1:] ** 2, axis=1)))),
+                    1e-9 * model.total_mass * self.L / dt ** 2)
         # The residual is compared with tol * scale; the scale never lets the tolerance fall
         # below round-off: that of the strains (self.floor) and that of summing the node
         # terms (of total size `phys`) onto the masters.
