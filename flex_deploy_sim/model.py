@@ -192,10 +192,6 @@ def rigid_chain(model, angles, rates, accels):
     return d, dd, ddd, Q, W, A
 
 
-def _inertia_of_hub(hub):
-    return np.asarray(hub.inertia_B, dtype=float)
-
-
 def build_model(scenario):
     """Build the immutable ``Model`` of a validated ``Scenario``.
 
@@ -294,7 +290,7 @@ def build_model(scenario):
         rows = np.concatenate([rows, [0]])
         cols = np.concatenate([cols, [0]])
         vals = np.concatenate([vals, [hub.mass]])
-        J_nodes[0] += _inertia_of_hub(hub)
+        J_nodes[0] += np.asarray(hub.inertia_B, dtype=float)
         total_mass += hub.mass
     mass_nodes = sp.csr_matrix(sp.coo_matrix((vals, (rows, cols)), shape=(P, P)))
 

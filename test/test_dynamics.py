@@ -439,3 +439,21 @@ def test_gravity_gradient_pitch_libration_period():
     t_half = -b / (2.0 * a)
     assert t_half == pytest.approx(np.pi / omega, rel=1e-2)
     assert abs(psi[k]) == pytest.approx(2.0 * eps, rel=2e-2)
+
+
+def test_tangent_reuse_gives_the_same_answer_with_fewer_factorisations():
+    """Check modified Newton (solver.tangent_reuse = 3) against full Newton.
+
+    It lands on the full-Newton hub angle and tip deflection to 1e-7 relative after 30 s of
+    Case 1, with at most half the factorisations.
+    """
+    results = {}
+    for reuse in (0, 3):
+        sim = Simulation('case1_2bar_L1_iratio5', [f'solver.tangent_reuse={reuse}',
+                                                   'duration=30'])
+        obs = sim.run()[-1]
+        results[reuse] = (obs.hub_angle, obs.tip_deflection, sim.stepper.n_factorisations)
+    (psi0, tip0, n0), (psi3, tip3, n3) = results[0], results[3]
+    assert abs(psi3 - psi0) <= 1e-7 * abs(psi0)
+    assert abs(tip3 - tip0) <= 1e-7 * abs(tip0)
+    assert n3 <= 0.5 * n0
