@@ -279,30 +279,85 @@ def averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, Gamma0, K0, w
     r_minus = np.empty(18)
     spin = np.zeros(3)
     E = np.empty((3, 3))
+    # Unperturbed end and midpoint geometry of an element, reused by the translational
+    # columns: moving a node leaves every rotation (and so psi, R_gp and K) unchanged, and
+    # changes x' linearly, so only Gamma_n+1 and the midpoint x' need updating there.
+    G1b = np.empty((n_gp, 3))
+    K1b = np.empty((n_gp, 3))
+    Rg1b = np.empty((n_gp, 3, 3))
+    dx1b = np.empty((n_gp, 3))
+    Gmb = np.empty((n_gp, 3))
+    Kmb = np.empty((n_gp, 3))
+    Rgmb = np.empty((n_gp, 3, 3))
+    dxmb = np.empty((n_gp, 3))
+    xmb = np.empty((3, 3))
+    Rmb = np.empty((3, 3, 3))
+    rel = np.empty((3, 3))
+    th = np.empty(3)
+    Nm = np.empty((n_gp, 3))
+    Mm = np.empty((n_gp, 3))
+    dxm = np.empty((n_gp, 3))
+    f = np.empty((3, 3))
+    mom = np.empty((3, 3))
     for e in range(n_el):
+        _strains_one(R1[e], x1[e], N, dN_ds[e], Gamma0[e], K0[e], G1b, K1b, Rg1b, dx1b)
+        for i in range(3):
+            for a in range(3):
+                xmb[i, a] = 0.5 * (x0[e, i, a] + x1[e, i, a])
+                for c in range(3):
+                    sacc = 0.0
+                    for b in range(3):
+                        sacc += R0[e, i, b, a] * R1[e, i, b, c]
+                    rel[a, c] = sacc
+            _log(rel, th)
+            th[0] *= 0.5
+            th[1] *= 0.5
+            th[2] *= 0.5
+            _exp(th, E)
+            for a in range(3):
+                for c in range(3):
+                    sacc = 0.0
+                    for b in range(3):
+                        sacc += R0[e, i, a, b] * E[b, c]
+                    Rmb[i, a, c] = sacc
+        _strains_one(Rmb, xmb, N, dN_ds[e], Gamma0[e], K0[e], Gmb, Kmb, Rgmb, dxmb)
+        for g in range(n_gp):
+            for c in range(3):
+                Mm[g, c] = C_M[e, c] * 0.5 * (K0s[e, g, c] + K1b[g, c])
         for k in range(18):
             a = k // 6
             c = k % 6
             h = hx[e] if c < 3 else hth
             for sgn in range(2):
                 sign = 1.0 if sgn == 0 else -1.0
+                out = r_plus if sgn == 0 else r_minus
+                if c < 3:
+                    for g in range(n_gp):
+                        step = sign * h * dN_ds[e, g, a]
+                        for cc in range(3):
+                            Nm[g, cc] = C_N[e, cc] * 0.5 * (G0s[e, g, cc] + G1b[g, cc]
+                                                            + step * Rg1b[g, c, cc])
+                            dxm[g, cc] = dxmb[g, cc]
+                        dxm[g, c] += 0.5 * step
+                    _forces_one(Rgmb, dxm, Nm, Mm, wj[e], dN_ds[e], N, f, mom)
+                    for i in range(3):
+                        for cc in range(3):
+                            out[6 * i + cc] = f[i, cc]
+                            out[6 * i + 3 + cc] = mom[i, cc]
+                    continue
                 xp[:, :] = x1[e]
                 Rp[:, :, :] = R1[e]
-                if c < 3:
-                    xp[a, c] += sign * h
-                else:
-                    spin[0] = 0.0
-                    spin[1] = 0.0
-                    spin[2] = 0.0
-                    spin[c - 3] = sign * h
-                    _exp(spin, E)
-                    for i in range(3):
-                        for j in range(3):
-                            s = 0.0
-                            for b in range(3):
-                                s += E[i, b] * R1[e, a, b, j]
-                            Rp[a, i, j] = s
-                out = r_plus if sgn == 0 else r_minus
+                spin[0] = 0.0
+                spin[1] = 0.0
+                spin[2] = 0.0
+                spin[c - 3] = sign * h
+                _exp(spin, E)
+                for i in range(3):
+                    for j in range(3):
+                        sacc = 0.0
+                        for b in range(3):
+                            sacc += E[i, b] * R1[e, a, b, j]
+                        Rp[a, i, j] = sacc
                 _averaged_forces_one(x0[e], R0[e], xp, Rp, G0s[e], K0s[e], C_N[e], C_M[e],
                                      N, dN_ds[e], Gamma0[e], K0[e], wj[e], work, out)
             for r in range(18):
