@@ -216,23 +216,19 @@ def nodal_forces(R_gp, dx_ds, N_mat, M_mat, wj, dN_ds, N):
 
 
 @njit(cache=True)
-def _averaged_forces_one(x0e, R0e, xp, Rp, G0s, K0s, CN, CM, N, dNe, G0e, K0e, wje, work,
-                         out):
-    """Stacked midpoint forces ``[f_1, m_1, ..., m_3]`` (18,) of one element into ``out``.
+def _midpoint_nodes(x0e, R0e, x1e, R1e, xm, Rm, rel, th, E):
+    """Write the midpoint nodes of one element into ``xm``, ``Rm``.
 
-    As ``dynamics._averaged_element_forces``: stresses from the averaged strains of the
-    start (``G0s``, ``K0s``) and of the end state ``(xp, Rp)``, acting through the midpoint
-    geometry (positions averaged, rotations halfway along their geodesic).
+    Positions averaged, each rotation halfway along its geodesic, ``R0 exp(log(R0^T R1)/2)``;
+    ``rel``, ``th``, ``E`` are work arrays.
     """
-    Gam1, Kap1, Rgp1, dx1, Gm, Km, Rgpm, dxm, Nm, Mm, xm, Rm, rel, th, E, f, mom = work
-    _strains_one(Rp, xp, N, dNe, G0e, K0e, Gam1, Kap1, Rgp1, dx1)
     for i in range(3):
         for a in range(3):
-            xm[i, a] = 0.5 * (x0e[i, a] + xp[i, a])
+            xm[i, a] = 0.5 * (x0e[i, a] + x1e[i, a])
             for c in range(3):
                 s = 0.0
                 for b in range(3):
-                    s += R0e[i, b, a] * Rp[i, b, c]
+                    s += R0e[i, b, a] * R1e[i, b, c]
                 rel[a, c] = s
         _log(rel, th)
         th[0] *= 0.5
@@ -245,6 +241,20 @@ def _averaged_forces_one(x0e, R0e, xp, Rp, G0s, K0s, CN, CM, N, dNe, G0e, K0e, w
                 for b in range(3):
                     s += R0e[i, a, b] * E[b, c]
                 Rm[i, a, c] = s
+
+
+@njit(cache=True)
+def _averaged_forces_one(x0e, R0e, xp, Rp, G0s, K0s, CN, CM, N, dNe, G0e, K0e, wje, work,
+                         out):
+    """Stacked midpoint forces ``[f_1, m_1, ..., m_3]`` (18,) of one element into ``out``.
+
+    As ``dynamics._averaged_element_forces``: stresses from the averaged strains of the
+    start (``G0s``, ``K0s``) and of the end state ``(xp, Rp)``, acting through the midpoint
+    geometry (positions averaged, rotations halfway along their geodesic).
+    """
+    Gam1, Kap1, Rgp1, dx1, Gm, Km, Rgpm, dxm, Nm, Mm, xm, Rm, rel, th, E, f, mom = work
+    _strains_one(Rp, xp, N, dNe, G0e, K0e, Gam1, Kap1, Rgp1, dx1)
+    _midpoint_nodes(x0e, R0e, xp, Rp, xm, Rm, rel, th, E)
     _strains_one(Rm, xm, N, dNe, G0e, K0e, Gm, Km, Rgpm, dxm)
     n_gp = N.shape[0]
     for g in range(n_gp):
@@ -301,25 +311,7 @@ def averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, Gamma0, K0, w
     mom = np.empty((3, 3))
     for e in range(n_el):
         _strains_one(R1[e], x1[e], N, dN_ds[e], Gamma0[e], K0[e], G1b, K1b, Rg1b, dx1b)
-        for i in range(3):
-            for a in range(3):
-                xmb[i, a] = 0.5 * (x0[e, i, a] + x1[e, i, a])
-                for c in range(3):
-                    sacc = 0.0
-                    for b in range(3):
-                        sacc += R0[e, i, b, a] * R1[e, i, b, c]
-                    rel[a, c] = sacc
-            _log(rel, th)
-            th[0] *= 0.5
-            th[1] *= 0.5
-            th[2] *= 0.5
-            _exp(th, E)
-            for a in range(3):
-                for c in range(3):
-                    sacc = 0.0
-                    for b in range(3):
-                        sacc += R0[e, i, a, b] * E[b, c]
-                    Rmb[i, a, c] = sacc
+        _midpoint_nodes(x0[e], R0[e], x1[e], R1[e], xmb, Rmb, rel, th, E)
         _strains_one(Rmb, xmb, N, dN_ds[e], Gamma0[e], K0[e], Gmb, Kmb, Rgmb, dxmb)
         for g in range(n_gp):
             for c in range(3):
