@@ -191,7 +191,10 @@ class Stepper:
             f_int, m_int, strains1 = dyn.internal_forces_averaged(
                 model, s0.strains, s0.x, s0.R, x1, R1)
             x_arm = 0.5 * (s0.x + x1)
-            R_mid = dyn.mid_rotation(s0.R, R1)
+            # The midpoint rotations matter to the applied loads only (frames B and S, the
+            # rotary gravity gradient): skip them when there are none.
+            sc = model.scenario
+            R_mid = dyn.mid_rotation(s0.R, R1) if (sc.loads or sc.orbit) else R1
             f_ext, m_ext = dyn.external_loads(model, s0.t + 0.5 * dt, x_arm, R_mid)
             arm0 = s0.x - s0.x[model.master]
             arm = 0.5 * (arm0 + arm1)
@@ -240,7 +243,9 @@ class Stepper:
             xK, RK = d['x'], d['R']
         else:
             c_K, c_M, c_arm = 0.5, 2.0 / dt ** 2, 0.5
-            xK, RK = d['x_arm'], dyn.mid_rotation(s0.R, d['R'])
+            # The element tangents and rotational blocks are passed in below, so the
+            # configuration argument of physical_tangent is not used for them here.
+            xK, RK = d['x_arm'], d['R']
         t_K = s0.t + (dt if self.scheme == 'trapezoidal' else 0.5 * dt)
         R1, W1 = d['R'], d['W']
         J = model.J_nodes
