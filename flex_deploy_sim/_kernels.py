@@ -1,11 +1,14 @@
-"""Compiled (numba) versions of the beam element's two hot kernels.
+"""Compiled (numba) versions of the beam element's hot kernels.
 
 ``strains`` and ``nodal_forces`` of ``flex_deploy_sim.beam`` loop over elements and Gauss
 points here, on scalars, with the same formulas as the vectorised numpy versions in
-``beam`` (which stay the reference implementation: ``test_beam.py`` checks that both agree
-to round-off). Why: at the sizes of this package the numpy versions spend most of their
-time in per-call overhead (about 20 array operations per call); compiled loops cut the
-element work of a step by about an order of magnitude (README, "Performance").
+``beam`` (which stay the reference implementation: ``test_beam.py`` and ``test_kernels.py``
+check that both agree to round-off); so do the two difference tangents, ``tangent``
+(``beam.tangent``) and ``averaged_tangent`` (``dynamics.averaged_tangent``), which reuse
+the unperturbed strains wherever a perturbation leaves them unchanged. Why: at the sizes
+of this package the numpy versions spend most of their time in per-call overhead (about 20
+array operations per call); compiled loops cut the element work of a step by about an order
+of magnitude (README, "Performance").
 
 Importing this module raises ImportError when numba is not installed; ``beam`` then keeps
 the numpy path (as it does when ``FLEX_DEPLOY_SIM_NO_JIT=1`` is set).
@@ -44,6 +47,12 @@ def _exp(phi, out):
     """Write ``exp(skew(phi))`` into ``out`` (3, 3)."""
     a = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
     sinc, cosc, _ = _coefficients(a)
+    _exp_with(phi, a, sinc, cosc, out)
+
+
+@njit(cache=True)
+def _exp_with(phi, a, sinc, cosc, out):
+    """Write ``exp(skew(phi))`` into ``out`` given |phi| = a and its two coefficients."""
     for i in range(3):
         for j in range(3):
             out[i, j] = cosc * phi[i] * phi[j]
@@ -94,16 +103,23 @@ def _log(R, out):
 
 
 @njit(cache=True)
+def _relative_rotation(Rr, Ri, rel, out):
+    """Write ``log(Rr^T Ri)`` into ``out`` (3,); ``rel`` (3, 3) is a work array."""
+    for a in range(3):
+        for c in range(3):
+            s = 0.0
+            for b in range(3):
+                s += Rr[b, a] * Ri[b, c]
+            rel[a, c] = s
+    _log(rel, out)
+
+
+@njit(cache=True)
 def _strains_one(Re, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out):
     """Strains of one element into the given (n_gp, ...) arrays (see ``strains``)."""
-    n_gp = N.shape[0]
     psi_n = np.empty((3, 3))
     rel = np.empty((3, 3))
-    E = np.empty((3, 3))
     tmp = np.empty(3)
-    psi = np.empty(3)
-    dpsi = np.empty(3)
-    dx = np.empty(3)
     Rr = Re[1]
     for i in range(3):
         for a in range(3):
@@ -116,16 +132,89 @@ def _strains_one(Re, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out):
         psi_n[i, 0] = tmp[0]
         psi_n[i, 1] = tmp[1]
         psi_n[i, 2] = tmp[2]
+    _strains_psi(Rr, psi_n, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out)
+
+
+@njit(cache=True)
+def _strains_psi(Rr, psi_n, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out):
+    """Strains of one element from its middle rotation ``Rr`` and ``psi_n = log(Rr^T R_i)``.
+
+    ``psi_n`` (3 nodes, 3); outputs as ``_strains_one``. On scalars (``exp`` written out as
+    in ``_exp``), no allocation: this runs 24 times per element in the tangents.
+    """
+    n_gp = N.shape[0]
+    for g in range(n_gp):
+        p0 = 0.0
+        p1 = 0.0
+        p2 = 0.0
+        d0 = 0.0
+        d1 = 0.0
+        d2 = 0.0
+        x0 = 0.0
+        x1 = 0.0
+        x2 = 0.0
+        for i in range(3):
+            p0 += N[g, i] * psi_n[i, 0]
+            p1 += N[g, i] * psi_n[i, 1]
+            p2 += N[g, i] * psi_n[i, 2]
+            d0 += dNe[g, i] * psi_n[i, 0]
+            d1 += dNe[g, i] * psi_n[i, 1]
+            d2 += dNe[g, i] * psi_n[i, 2]
+            x0 += dNe[g, i] * xe[i, 0]
+            x1 += dNe[g, i] * xe[i, 1]
+            x2 += dNe[g, i] * xe[i, 2]
+        ang = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+        sinc, cosc, sinc3 = _coefficients(ang)
+        diag = 1.0 - cosc * ang * ang
+        e00 = cosc * p0 * p0 + diag
+        e11 = cosc * p1 * p1 + diag
+        e22 = cosc * p2 * p2 + diag
+        e01 = cosc * p0 * p1 - sinc * p2
+        e02 = cosc * p0 * p2 + sinc * p1
+        e10 = cosc * p1 * p0 + sinc * p2
+        e12 = cosc * p1 * p2 - sinc * p0
+        e20 = cosc * p2 * p0 - sinc * p1
+        e21 = cosc * p2 * p1 + sinc * p0
+        for a in range(3):
+            r0 = Rr[a, 0]
+            r1 = Rr[a, 1]
+            r2 = Rr[a, 2]
+            Rgp[g, a, 0] = r0 * e00 + r1 * e10 + r2 * e20
+            Rgp[g, a, 1] = r0 * e01 + r1 * e11 + r2 * e21
+            Rgp[g, a, 2] = r0 * e02 + r1 * e12 + r2 * e22
+        # k = T(psi)^T psi' = psi' - cosc psi x psi' + sinc3 psi x (psi x psi')
+        c0 = p1 * d2 - p2 * d1
+        c1 = p2 * d0 - p0 * d2
+        c2 = p0 * d1 - p1 * d0
+        cc0 = p1 * c2 - p2 * c1
+        cc1 = p2 * c0 - p0 * c2
+        cc2 = p0 * c1 - p1 * c0
+        Kap[g, 0] = d0 - cosc * c0 + sinc3 * cc0 - K0e[g, 0]
+        Kap[g, 1] = d1 - cosc * c1 + sinc3 * cc1 - K0e[g, 1]
+        Kap[g, 2] = d2 - cosc * c2 + sinc3 * cc2 - K0e[g, 2]
+        for a in range(3):
+            Gam[g, a] = (Rgp[g, 0, a] * x0 + Rgp[g, 1, a] * x1 + Rgp[g, 2, a] * x2
+                         - G0e[g, a])
+        dx_out[g, 0] = x0
+        dx_out[g, 1] = x1
+        dx_out[g, 2] = x2
+
+
+@njit(cache=True)
+def _geometry_psi(Rr, psi_n, xe, N, dNe, Rgp, dx_out, E, psi):
+    """Only ``R_gp`` and ``dx_ds`` of ``_strains_psi`` (what the midpoint geometry needs).
+
+    ``E`` (3, 3) and ``psi`` (3,) are work arrays.
+    """
+    n_gp = N.shape[0]
     for g in range(n_gp):
         for c in range(3):
             psi[c] = 0.0
-            dpsi[c] = 0.0
-            dx[c] = 0.0
+            dx_out[g, c] = 0.0
         for i in range(3):
             for c in range(3):
                 psi[c] += N[g, i] * psi_n[i, c]
-                dpsi[c] += dNe[g, i] * psi_n[i, c]
-                dx[c] += dNe[g, i] * xe[i, c]
+                dx_out[g, c] += dNe[g, i] * xe[i, c]
         _exp(psi, E)
         for a in range(3):
             for c in range(3):
@@ -133,24 +222,6 @@ def _strains_one(Re, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out):
                 for b in range(3):
                     s += Rr[a, b] * E[b, c]
                 Rgp[g, a, c] = s
-        # k = T(psi)^T psi' = psi' - cosc psi x psi' + sinc3 psi x (psi x psi')
-        ang = math.sqrt(psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2])
-        _, cosc, sinc3 = _coefficients(ang)
-        c0 = psi[1] * dpsi[2] - psi[2] * dpsi[1]
-        c1 = psi[2] * dpsi[0] - psi[0] * dpsi[2]
-        c2 = psi[0] * dpsi[1] - psi[1] * dpsi[0]
-        cc0 = psi[1] * c2 - psi[2] * c1
-        cc1 = psi[2] * c0 - psi[0] * c2
-        cc2 = psi[0] * c1 - psi[1] * c0
-        Kap[g, 0] = dpsi[0] - cosc * c0 + sinc3 * cc0 - K0e[g, 0]
-        Kap[g, 1] = dpsi[1] - cosc * c1 + sinc3 * cc1 - K0e[g, 1]
-        Kap[g, 2] = dpsi[2] - cosc * c2 + sinc3 * cc2 - K0e[g, 2]
-        for a in range(3):
-            s = 0.0
-            for b in range(3):
-                s += Rgp[g, b, a] * dx[b]
-            Gam[g, a] = s - G0e[g, a]
-            dx_out[g, a] = dx[a]
 
 
 @njit(cache=True)
@@ -225,22 +296,23 @@ def _midpoint_nodes(x0e, R0e, x1e, R1e, xm, Rm, rel, th, E):
     for i in range(3):
         for a in range(3):
             xm[i, a] = 0.5 * (x0e[i, a] + x1e[i, a])
-            for c in range(3):
-                s = 0.0
-                for b in range(3):
-                    s += R0e[i, b, a] * R1e[i, b, c]
-                rel[a, c] = s
-        _log(rel, th)
-        th[0] *= 0.5
-        th[1] *= 0.5
-        th[2] *= 0.5
-        _exp(th, E)
-        for a in range(3):
-            for c in range(3):
-                s = 0.0
-                for b in range(3):
-                    s += R0e[i, a, b] * E[b, c]
-                Rm[i, a, c] = s
+        _midpoint_rotation(R0e[i], R1e[i], Rm[i], rel, th, E)
+
+
+@njit(cache=True)
+def _midpoint_rotation(R0i, R1i, Rmi, rel, th, E):
+    """Write ``R0i exp(log(R0i^T R1i) / 2)`` into ``Rmi``; ``rel``, ``th``, ``E`` work arrays."""
+    _relative_rotation(R0i, R1i, rel, th)
+    th[0] *= 0.5
+    th[1] *= 0.5
+    th[2] *= 0.5
+    _exp(th, E)
+    for a in range(3):
+        for c in range(3):
+            s = 0.0
+            for b in range(3):
+                s += R0i[a, b] * E[b, c]
+            Rmi[a, c] = s
 
 
 @njit(cache=True)
@@ -269,6 +341,154 @@ def _averaged_forces_one(x0e, R0e, xp, Rp, G0s, K0s, CN, CM, N, dNe, G0e, K0e, w
 
 
 @njit(cache=True)
+def _spun(h, c, Re, a, E, spin, out):
+    """Write ``exp(h e_c) Re[a]`` into ``out`` (node a turned by the spatial spin h e_c)."""
+    spin[0] = 0.0
+    spin[1] = 0.0
+    spin[2] = 0.0
+    spin[c] = h
+    _exp(spin, E)
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for b in range(3):
+                s += E[i, b] * Re[a, b, j]
+            out[i, j] = s
+
+
+@njit(cache=True)
+def _relative_row(Rr, Re, i, rel, tmp, psi, a):
+    """Write ``log(Rr^T Re[i])`` into row ``a`` of ``psi``; ``rel``, ``tmp`` work arrays."""
+    for p in range(3):
+        for c in range(3):
+            s = 0.0
+            for b in range(3):
+                s += Rr[b, p] * Re[i, b, c]
+            rel[p, c] = s
+    _log(rel, tmp)
+    psi[a, 0] = tmp[0]
+    psi[a, 1] = tmp[1]
+    psi[a, 2] = tmp[2]
+
+
+@njit(cache=True)
+def _perturbed_psi(Re, a, Ra, psi_b, rel, tmp, Rr, psi):
+    """Middle rotation ``Rr`` and ``psi`` of an element whose node ``a`` turned to ``Ra``.
+
+    ``Re`` (3, 3, 3): the nodes, ``psi_b``: their ``log(R_1^T R_i)``. A non-middle node
+    changes only its own relative rotation (one log); a turned middle node all three.
+    ``rel`` (3, 3), ``tmp`` (3,) work arrays.
+    """
+    if a == 1:
+        for p in range(3):
+            for c in range(3):
+                Rr[p, c] = Ra[p, c]
+        for i in range(3):
+            if i == 1:
+                _relative_row(Rr, Rr.reshape((1, 3, 3)), 0, rel, tmp, psi, 1)
+            else:
+                _relative_row(Rr, Re, i, rel, tmp, psi, i)
+    else:
+        for p in range(3):
+            for c in range(3):
+                Rr[p, c] = Re[1, p, c]
+                psi[p, c] = psi_b[p, c]
+        _relative_row(Rr, Ra.reshape((1, 3, 3)), 0, rel, tmp, psi, a)
+
+
+@njit(cache=True)
+def _stack(f, mom, out, k):
+    """Write ``f``, ``mom`` (3, 3) as ``[f_1, m_1, f_2, m_2, f_3, m_3]`` into ``out[k]``."""
+    for i in range(3):
+        for c in range(3):
+            out[k, 6 * i + c] = f[i, c]
+            out[k, 6 * i + 3 + c] = mom[i, c]
+
+
+@njit(cache=True)
+def tangent(x, R, C_N, C_M, N, dN_ds, Gamma0, K0, wj, hx, hth):
+    """Return the central-difference element tangents, (n_el, 18, 18), of the internal forces.
+
+    The same differences as ``beam.tangent_numpy``: dof k of node a perturbed by +-h
+    (translation ``x_a + h e_c`` with ``h = hx[e]``, rotation ``exp(hth e_c) R_a``), column
+    k = (r+ - r-) / (2 h), r = [f_1, m_1, f_2, m_2, f_3, m_3] with ``N = C_N Gamma``,
+    ``M = C_M K``. x: (n_el, 3, 3); R: (n_el, 3, 3, 3); C_N, C_M: (n_el, 3); wj: (n_el,
+    n_gp) Gauss weight times Jacobian; N, dN_ds, Gamma0, K0 as in ``strains``.
+    Shortcuts (the same differences, not an approximation): moving a node leaves every
+    rotation, so R_gp and K, unchanged and shifts x' by ``h N_a'`` (so Gamma by
+    ``h N_a' R^T e_c``); turning a non-middle node changes only its own relative rotation.
+    """
+    n_el = x.shape[0]
+    n_gp = N.shape[0]
+    K = np.empty((n_el, 18, 18))
+    Gb = np.empty((n_gp, 3))
+    Kb = np.empty((n_gp, 3))
+    Mb = np.empty((n_gp, 3))
+    Rgb = np.empty((n_gp, 3, 3))
+    dxb = np.empty((n_gp, 3))
+    Gam = np.empty((n_gp, 3))
+    Kap = np.empty((n_gp, 3))
+    Rgp = np.empty((n_gp, 3, 3))
+    dx = np.empty((n_gp, 3))
+    Nm = np.empty((n_gp, 3))
+    Mm = np.empty((n_gp, 3))
+    psi_b = np.empty((3, 3))
+    psi = np.empty((3, 3))
+    rel = np.empty((3, 3))
+    tmp = np.empty(3)
+    E = np.empty((3, 3))
+    Ra = np.empty((3, 3))
+    Rr = np.empty((3, 3))
+    spin = np.empty(3)
+    f = np.empty((3, 3))
+    mom = np.empty((3, 3))
+    r = np.empty((2, 18))
+    for e in range(n_el):
+        xe = x[e]
+        Re = R[e]
+        dNe = dN_ds[e]
+        G0e = Gamma0[e]
+        K0e = K0[e]
+        wje = wj[e]
+        for p in range(3):
+            for c in range(3):
+                Rr[p, c] = Re[1, p, c]
+        for i in range(3):
+            _relative_row(Rr, Re, i, rel, tmp, psi_b, i)
+        _strains_psi(Rr, psi_b, xe, N, dNe, G0e, K0e, Gb, Kb, Rgb, dxb)
+        for g in range(n_gp):
+            for c in range(3):
+                Mb[g, c] = C_M[e, c] * Kb[g, c]
+        for k in range(18):
+            a = k // 6
+            c = k % 6
+            h = hx[e] if c < 3 else hth
+            for sgn in range(2):
+                sign = 1.0 if sgn == 0 else -1.0
+                if c < 3:
+                    for g in range(n_gp):
+                        step = sign * h * dNe[g, a]
+                        for cc in range(3):
+                            Nm[g, cc] = C_N[e, cc] * (Gb[g, cc] + step * Rgb[g, c, cc])
+                            dx[g, cc] = dxb[g, cc]
+                        dx[g, c] += step
+                    _forces_one(Rgb, dx, Nm, Mb, wje, dNe, N, f, mom)
+                else:
+                    _spun(sign * h, c - 3, Re, a, E, spin, Ra)
+                    _perturbed_psi(Re, a, Ra, psi_b, rel, tmp, Rr, psi)
+                    _strains_psi(Rr, psi, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx)
+                    for g in range(n_gp):
+                        for cc in range(3):
+                            Nm[g, cc] = C_N[e, cc] * Gam[g, cc]
+                            Mm[g, cc] = C_M[e, cc] * Kap[g, cc]
+                    _forces_one(Rgp, dx, Nm, Mm, wje, dNe, N, f, mom)
+                _stack(f, mom, r, sgn)
+            for row in range(18):
+                K[e, row, k] = (r[0, row] - r[1, row]) / (2.0 * h)
+    return K
+
+
+@njit(cache=True)
 def averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, Gamma0, K0, wj, hx, hth):
     """Return the central-difference tangent (n_el, 18, 18) of the midpoint forces.
 
@@ -278,30 +498,38 @@ def averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, Gamma0, K0, w
     n_el = x0.shape[0]
     n_gp = N.shape[0]
     K = np.empty((n_el, 18, 18))
-    work = (np.empty((n_gp, 3)), np.empty((n_gp, 3)), np.empty((n_gp, 3, 3)),
-            np.empty((n_gp, 3)), np.empty((n_gp, 3)), np.empty((n_gp, 3)),
-            np.empty((n_gp, 3, 3)), np.empty((n_gp, 3)), np.empty((n_gp, 3)),
-            np.empty((n_gp, 3)), np.empty((3, 3)), np.empty((3, 3, 3)), np.empty((3, 3)),
-            np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)))
-    xp = np.empty((3, 3))
-    Rp = np.empty((3, 3, 3))
-    r_plus = np.empty(18)
-    r_minus = np.empty(18)
-    spin = np.zeros(3)
+    r = np.empty((2, 18))
+    spin = np.empty(3)
     E = np.empty((3, 3))
-    # Unperturbed end and midpoint geometry of an element, reused by the translational
-    # columns: moving a node leaves every rotation (and so psi, R_gp and K) unchanged, and
-    # changes x' linearly, so only Gamma_n+1 and the midpoint x' need updating there.
+    # Unperturbed end and midpoint geometry of an element, reused by the perturbed columns:
+    # moving a node leaves every rotation (and so psi, R_gp and K) unchanged, and changes x'
+    # linearly, so only Gamma_n+1 and the midpoint x' need updating there; turning a
+    # non-middle node a changes only its own end relative rotation psi_a, its own midpoint
+    # rotation and that one's relative rotation (one log, one log-exp and one log instead of
+    # three each).
+    psi1b = np.empty((3, 3))
     G1b = np.empty((n_gp, 3))
     K1b = np.empty((n_gp, 3))
+    M1b = np.empty((n_gp, 3))
     Rg1b = np.empty((n_gp, 3, 3))
     dx1b = np.empty((n_gp, 3))
-    Gmb = np.empty((n_gp, 3))
-    Kmb = np.empty((n_gp, 3))
+    psimb = np.empty((3, 3))
     Rgmb = np.empty((n_gp, 3, 3))
     dxmb = np.empty((n_gp, 3))
     xmb = np.empty((3, 3))
     Rmb = np.empty((3, 3, 3))
+    # Perturbed ones.
+    psi1 = np.empty((3, 3))
+    Gam1 = np.empty((n_gp, 3))
+    Kap1 = np.empty((n_gp, 3))
+    Rgp1 = np.empty((n_gp, 3, 3))
+    dx1 = np.empty((n_gp, 3))
+    psim = np.empty((3, 3))
+    Rm = np.empty((3, 3, 3))
+    Rma = np.empty((3, 3))
+    Rgpm = np.empty((n_gp, 3, 3))
+    Ra = np.empty((3, 3))
+    Rr = np.empty((3, 3))
     rel = np.empty((3, 3))
     th = np.empty(3)
     Nm = np.empty((n_gp, 3))
@@ -310,50 +538,68 @@ def averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, Gamma0, K0, w
     f = np.empty((3, 3))
     mom = np.empty((3, 3))
     for e in range(n_el):
-        _strains_one(R1[e], x1[e], N, dN_ds[e], Gamma0[e], K0[e], G1b, K1b, Rg1b, dx1b)
-        _midpoint_nodes(x0[e], R0[e], x1[e], R1[e], xmb, Rmb, rel, th, E)
-        _strains_one(Rmb, xmb, N, dN_ds[e], Gamma0[e], K0[e], Gmb, Kmb, Rgmb, dxmb)
+        x1e = x1[e]
+        R0e = R0[e]
+        R1e = R1[e]
+        dNe = dN_ds[e]
+        G0e = Gamma0[e]
+        K0e = K0[e]
+        wje = wj[e]
+        G0se = G0s[e]
+        K0se = K0s[e]
+        for p in range(3):
+            for c in range(3):
+                Rr[p, c] = R1e[1, p, c]
+        for i in range(3):
+            _relative_row(Rr, R1e, i, rel, th, psi1b, i)
+        _strains_psi(Rr, psi1b, x1e, N, dNe, G0e, K0e, G1b, K1b, Rg1b, dx1b)
+        _midpoint_nodes(x0[e], R0e, x1e, R1e, xmb, Rmb, rel, th, E)
+        for p in range(3):
+            for c in range(3):
+                Rr[p, c] = Rmb[1, p, c]
+        for i in range(3):
+            _relative_row(Rr, Rmb, i, rel, th, psimb, i)
+        _geometry_psi(Rr, psimb, xmb, N, dNe, Rgmb, dxmb, E, th)
         for g in range(n_gp):
             for c in range(3):
-                Mm[g, c] = C_M[e, c] * 0.5 * (K0s[e, g, c] + K1b[g, c])
+                M1b[g, c] = C_M[e, c] * 0.5 * (K0se[g, c] + K1b[g, c])
         for k in range(18):
             a = k // 6
             c = k % 6
             h = hx[e] if c < 3 else hth
             for sgn in range(2):
                 sign = 1.0 if sgn == 0 else -1.0
-                out = r_plus if sgn == 0 else r_minus
                 if c < 3:
                     for g in range(n_gp):
-                        step = sign * h * dN_ds[e, g, a]
+                        step = sign * h * dNe[g, a]
                         for cc in range(3):
-                            Nm[g, cc] = C_N[e, cc] * 0.5 * (G0s[e, g, cc] + G1b[g, cc]
+                            Nm[g, cc] = C_N[e, cc] * 0.5 * (G0se[g, cc] + G1b[g, cc]
                                                             + step * Rg1b[g, c, cc])
                             dxm[g, cc] = dxmb[g, cc]
                         dxm[g, c] += 0.5 * step
-                    _forces_one(Rgmb, dxm, Nm, Mm, wj[e], dN_ds[e], N, f, mom)
-                    for i in range(3):
-                        for cc in range(3):
-                            out[6 * i + cc] = f[i, cc]
-                            out[6 * i + 3 + cc] = mom[i, cc]
+                    _forces_one(Rgmb, dxm, Nm, M1b, wje, dNe, N, f, mom)
+                    _stack(f, mom, r, sgn)
                     continue
-                xp[:, :] = x1[e]
-                Rp[:, :, :] = R1[e]
-                spin[0] = 0.0
-                spin[1] = 0.0
-                spin[2] = 0.0
-                spin[c - 3] = sign * h
-                _exp(spin, E)
+                _spun(sign * h, c - 3, R1e, a, E, spin, Ra)
+                # End strains.
+                _perturbed_psi(R1e, a, Ra, psi1b, rel, th, Rr, psi1)
+                _strains_psi(Rr, psi1, x1e, N, dNe, G0e, K0e, Gam1, Kap1, Rgp1, dx1)
+                # Midpoint geometry: only node a's midpoint rotation moves.
+                _midpoint_rotation(R0e[a], Ra, Rma, rel, th, E)
                 for i in range(3):
-                    for j in range(3):
-                        sacc = 0.0
-                        for b in range(3):
-                            sacc += E[i, b] * R1[e, a, b, j]
-                        Rp[a, i, j] = sacc
-                _averaged_forces_one(x0[e], R0[e], xp, Rp, G0s[e], K0s[e], C_N[e], C_M[e],
-                                     N, dN_ds[e], Gamma0[e], K0[e], wj[e], work, out)
-            for r in range(18):
-                K[e, r, k] = (r_plus[r] - r_minus[r]) / (2.0 * h)
+                    for p in range(3):
+                        for cc in range(3):
+                            Rm[i, p, cc] = Rma[p, cc] if i == a else Rmb[i, p, cc]
+                _perturbed_psi(Rm, a, Rma, psimb, rel, th, Rr, psim)
+                _geometry_psi(Rr, psim, xmb, N, dNe, Rgpm, dxm, E, th)
+                for g in range(n_gp):
+                    for cc in range(3):
+                        Nm[g, cc] = C_N[e, cc] * 0.5 * (G0se[g, cc] + Gam1[g, cc])
+                        Mm[g, cc] = C_M[e, cc] * 0.5 * (K0se[g, cc] + Kap1[g, cc])
+                _forces_one(Rgpm, dxm, Nm, Mm, wje, dNe, N, f, mom)
+                _stack(f, mom, r, sgn)
+            for row in range(18):
+                K[e, row, k] = (r[0, row] - r[1, row]) / (2.0 * h)
     return K
 
 

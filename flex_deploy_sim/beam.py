@@ -284,12 +284,15 @@ def tangent(ref, x, R):
     ``x_a <- x_a + dx_a`` [m] and ``R_a <- exp_so3(dtheta_a) R_a`` [rad] (spatial spin).
     Columns are in [N/m], [N/rad], [N m/m], [N m/rad].
 
-    Computed by central differences, batched: the 18 perturbed copies of every element are
-    stacked along the element axis, so the whole tangent costs two kernel evaluations on
-    ``18 n_el`` elements (37 evaluations' work with the unperturbed residual). Why not the
-    closed form: the exact linearisation of the Crisfield-Jelenic interpolation involves the
-    derivatives of log and of T(psi) (Jelenic & Crisfield 1999, eqs. 4.19-4.24) and is long
-    and error-prone; the difference tangent needs no upkeep when the kernel changes.
+    Computed by central differences: dof k of node a perturbed by +-h, column
+    ``(r+ - r-) / (2 h)``. Runs the compiled kernel (``_kernels.tangent``: element by
+    element, reusing the unperturbed strains where a perturbation leaves them, so the same
+    differences at a fraction of the work) when numba is installed, else
+    :func:`tangent_numpy` (the 18 perturbed copies of every element stacked along the
+    element axis: two kernel evaluations on ``18 n_el`` elements). Why not the closed form:
+    the exact linearisation of the Crisfield-Jelenic interpolation involves the derivatives
+    of log and of T(psi) (Jelenic & Crisfield 1999, eqs. 4.19-4.24) and is long and
+    error-prone; the difference tangent needs no upkeep when the kernel changes.
     Steps: ``FD_STEP_TRANSLATION`` times the element length and ``FD_STEP_ROTATION`` rad,
     both 1e-5 (tuned). Measured against a Richardson-extrapolated difference on randomly
     deformed curved elements (test_beam.py): relative error of ``K_e v`` about 1e-11 with
@@ -300,6 +303,17 @@ def tangent(ref, x, R):
     1e-2 on the 8-element Bathe-Bolourchi arc, vanishing with refinement). Loads are not
     included.
     """
+    if _kernels is None:
+        return tangent_numpy(ref, x, R)
+    c = np.ascontiguousarray
+    wj = c(ref.weights[None, :] * ref.jac)
+    return _kernels.tangent(c(x, dtype=float), c(R, dtype=float), c(ref.C_N), c(ref.C_M),
+                            ref.N, ref.dN_ds, ref.Gamma0, ref.K0, wj,
+                            FD_STEP_TRANSLATION * ref.length, FD_STEP_ROTATION)
+
+
+def tangent_numpy(ref, x, R):
+    """Return :func:`tangent` by batched numpy differences (the reference version)."""
     n_el = x.shape[0]
     h = np.zeros((n_el, 3, 6))
     h[:, :, :3] = FD_STEP_TRANSLATION * ref.length[:, None, None]

@@ -18,20 +18,27 @@ Two schemes, chosen by ``solver.scheme``:
     and angular momentum are conserved to the Newton tolerance whenever no external load acts
     and no clamp offset is present; energy stays bounded where the trapezoidal rule blows up.
 
+Both schemes run as one compiled function per step (``_step_kernels.newton_step``) when
+numba is installed, with the same formulas and loop as the Python path here
+(``Stepper(compiled=False)`` or ``FLEX_DEPLOY_SIM_NO_JIT=1`` selects the latter).
+
 A step whose Newton iteration fails is retried as 2, 4, ... substeps (``max_step_cuts``
 halvings); if that fails too the step returns ``(None, report)`` and the caller raises.
 The schedules' rates and accelerations enter at the instants where the equations hold, inside
 each iteration (never sampled once per step).
 """
 
+from collections import namedtuple
 from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
+from flex_deploy_sim import beam
 from flex_deploy_sim import dynamics as dyn
-from flex_deploy_sim.newton import Evaluation, newton_solve
+from flex_deploy_sim.jit import step_kernels
+from flex_deploy_sim.newton import Evaluation, newton_solve, NewtonResult
 from flex_deploy_sim.rotations import exp_so3, log_so3, skew
 
 
@@ -42,7 +49,8 @@ class State:
     Attributes:
         t: time [s].
         x, R, v, W, a, A: node arrays (P, 3) / (P, 3, 3), see ``dynamics``.
-        strains: element strains at ``t`` (``beam.Strains``) or None for the rigid model.
+        strains: element strains at ``t`` (``beam.Strains``; after a compiled step only its
+            ``Gamma`` and ``K`` are kept) or None for the rigid model.
         hub_angle: unwrapped rotation of node 0 about the deployment axis since t = 0 [rad].
         reaction_x, reaction_m: physical node residuals of the converged step (P, 3) [N, N m]
             (inertia + internal - applied): on a slave node, the force the constraint applies.
@@ -102,10 +110,55 @@ def _solve_dense_or_sparse(K):
     return lu.solve
 
 
-class Stepper:
-    """Common machinery of the two schemes (see the module docstring)."""
+# The fields of the compiled step's model (``_step_kernels``), built by ``_compiled_model``.
+CompiledModel = namedtuple('CompiledModel', [
+    'scheme', 'elements', 'master', 'dof_index', 'res_weights', 'inc_weights', 'tr_free',
+    'rot_free', 'M_e', 'hub_mass', 'J_nodes', 'N', 'dN_ds', 'Gamma0', 'K0', 'C_N', 'C_M',
+    'wj', 'hx', 'hth', 'elastic', 'has_loads', 'gg', 'mean_motion', 'load_node',
+    'load_frame', 'load_force', 'load_moment', 'L', 'total_mass', 'floor', 'residual_tol',
+    'increment_tol', 'increment_test', 'max_iterations', 'predictor', 'tangent_reuse',
+    'hub_fixed', 'hub_prescribed', 'kl', 'rigid', 'd_static', 'Q_static', 'hinge_root',
+    'hinge_axis', 'hinge_offset', 'bar_start', 'bar_count', 'bar_lengths', 'dcm_first',
+    'root_point', 'hub_R0', 'hub_axis', 'deploy_axis'])
 
-    def __init__(self, model, settings):
+# The texts of the compiled step's reason codes (``_step_kernels``), as ``newton`` words them.
+FAST_REASONS = ('residual below tolerance', 'residual at the round-off floor',
+                'increment below Lambda', 'non-finite residual', 'non-finite increment',
+                'no convergence in {} iterations')
+
+_FRAME_CODES = {'N': 0, 'B': 1, 'S': 2}
+
+
+def half_bandwidth(model):
+    """Return the half-bandwidth of the reduced tangent (its rows and columns: free dofs).
+
+    An element couples the dofs of its nodes' masters; a node's own block, its master's.
+    """
+    P = model.n_nodes
+    index = -np.ones(6 * P, dtype=np.int64)
+    index[model.free_dofs] = np.arange(model.free_dofs.size)
+    index = index.reshape(P, 6)
+    kl = 0
+    groups = [[int(model.master[p])] for p in range(P)]
+    groups += [[int(model.master[p]) for p in e] for e in model.elements]
+    for g in groups:
+        dofs = index[g].ravel()
+        dofs = dofs[dofs >= 0]
+        if dofs.size:
+            kl = max(kl, int(dofs.max() - dofs.min()))
+    return kl, index
+
+
+class Stepper:
+    """Common machinery of the two schemes (see the module docstring).
+
+    Args:
+        model, settings: the ``Model`` and the scenario's ``SolverSettings``.
+        compiled: run each step as one compiled function (``_step_kernels``); None (the
+            default) does so whenever numba is installed, False keeps the Python path.
+    """
+
+    def __init__(self, model, settings, compiled=None):
         self.model = model
         self.settings = settings
         self.scheme = settings.scheme
@@ -131,7 +184,80 @@ class Stepper:
         inc_scale = np.ones((model.n_nodes, 6))
         inc_scale[:, 3:] = self.L
         self.inc_weights = inc_scale.ravel()[model.free_dofs]
+        if compiled is None:
+            compiled = step_kernels is not None
+        if compiled and step_kernels is None:
+            raise RuntimeError('compiled=True needs numba (and FLEX_DEPLOY_SIM_NO_JIT unset)')
+        self.compiled = bool(compiled and model.n_free > 0)
+        if self.compiled:
+            self._mc = self._compiled_model()
         self.reset()
+
+    def _compiled_model(self):
+        """Return the ``CompiledModel`` of this stepper's model and settings."""
+        model = self.model
+        sc = model.scenario
+        st = self.settings
+        ref = model.ref
+        kl, index = half_bandwidth(model)
+        n_el = model.elements.shape[0]
+        if n_el:
+            M_e = beam.mass_matrix(ref)
+            wj = ref.weights[None, :] * ref.jac
+            C_N = np.broadcast_to(ref.C_N, (n_el, 3))
+            C_M = np.broadcast_to(ref.C_M, (n_el, 3))
+            hx = beam.FD_STEP_TRANSLATION * ref.length
+            N, dN, G0, K0 = ref.N, ref.dN_ds, ref.Gamma0, ref.K0
+        else:
+            M_e = np.zeros((0, 3, 3))
+            wj = np.zeros((0, 2))
+            C_N = C_M = np.zeros((0, 3))
+            hx = np.zeros(0)
+            N, dN, G0, K0 = np.zeros((2, 3)), np.zeros((0, 2, 3)), np.zeros((0, 2, 3)), \
+                np.zeros((0, 2, 3))
+        loads = sc.loads
+        orbit = sc.orbit
+        hinges = model.hinges
+
+        def c(a, dtype=None):
+            # A fresh writable C array: the compiled step is typed by layout and flags.
+            return np.array(a, dtype=dtype, order='C')
+
+        return CompiledModel(
+            scheme=0 if st.scheme == 'trapezoidal' else 1,
+            elements=c(model.elements, dtype=np.int64), master=c(model.master, dtype=np.int64),
+            dof_index=index, res_weights=c(self.res_weights), inc_weights=c(self.inc_weights),
+            tr_free=c(self.tr_free), rot_free=c(self.rot_free), M_e=c(M_e, dtype=float),
+            hub_mass=float(sc.hub.mass) if model.has_hub else 0.0,
+            J_nodes=c(model.J_nodes, dtype=float), N=c(N, dtype=float), dN_ds=c(dN),
+            Gamma0=c(G0), K0=c(K0), C_N=c(C_N, dtype=float), C_M=c(C_M, dtype=float),
+            wj=c(wj), hx=c(hx, dtype=float), hth=float(beam.FD_STEP_ROTATION),
+            elastic=bool(not model.rigid and n_el > 0), has_loads=bool(loads),
+            gg=bool(orbit is not None and orbit.gravity_gradient),
+            mean_motion=float(orbit.mean_motion) if orbit is not None else 0.0,
+            load_node=np.array([dyn._load_node(model, ld) for ld in loads], dtype=np.int64),
+            load_frame=np.array([_FRAME_CODES[ld.frame] for ld in loads], dtype=np.int64),
+            load_force=np.array([ld.force for ld in loads], dtype=float).reshape(-1, 3),
+            load_moment=np.array([ld.moment for ld in loads], dtype=float).reshape(-1, 3),
+            L=float(self.L), total_mass=float(model.total_mass), floor=float(self.floor),
+            residual_tol=float(st.residual_tol), increment_tol=float(st.increment_tol),
+            increment_test=st.convergence == 'increment',
+            max_iterations=int(st.max_iterations),
+            predictor=0 if st.predictor == 'constant' else 1,
+            tangent_reuse=int(st.tangent_reuse), hub_fixed=bool(model.hub_translation_fixed),
+            hub_prescribed=bool(model.hub_rotation_prescribed), kl=int(kl),
+            rigid=bool(model.rigid), d_static=c(model.d_static, dtype=float),
+            Q_static=c(model.Q_static, dtype=float),
+            hinge_root=np.array([h.outer_root for h in hinges], dtype=np.int64),
+            hinge_axis=np.array([h.axis_S for h in hinges], dtype=float).reshape(-1, 3),
+            hinge_offset=np.array([h.offset for h in hinges], dtype=float),
+            bar_start=np.array([b[0] for b in model.bar_nodes], dtype=np.int64),
+            bar_count=np.array([b.size for b in model.bar_nodes], dtype=np.int64),
+            bar_lengths=c(model.bar_lengths, dtype=float),
+            dcm_first=c(model.bar_dcm_first, dtype=float),
+            root_point=c(model.bar_root_point, dtype=float),
+            hub_R0=c(model.R0[0], dtype=float), hub_axis=c(model.hub_axis_B, dtype=float),
+            deploy_axis=c(model.deploy_axis_B, dtype=float))
 
     def reset(self):
         """Forget the kept tangent (``tangent_reuse``); call when the run restarts."""
@@ -139,6 +265,10 @@ class Stepper:
         self._factor_dt = None
         self._factor_age = 0
         self.n_factorisations = 0
+        if self.compiled:
+            n, kl = self.model.n_free, self._mc.kl
+            self._kept = (np.zeros((n, 3 * kl + 1)), np.zeros((n, kl)),
+                          np.zeros(n, dtype=np.int64))
 
     # -- master rates from master configuration -------------------------------------------
     def _master_rates(self, s0, x1, R1, dt, inputs, t1):
@@ -301,7 +431,52 @@ class Stepper:
         dth = log_so3(np.swapaxes(s0.R[self.rot_free], 1, 2) @ R[self.rot_free]) * self.L
         return np.sqrt(np.sum(dx ** 2) + np.sum(dth ** 2))
 
+    def _try_compiled(self, s0, dt, inputs):
+        """``_try`` as one compiled function (``_step_kernels.newton_step``)."""
+        model = self.model
+        mc = self._mc
+        sc = model.scenario
+        t1 = s0.t + dt
+        t_eval = t1 if mc.scheme == 0 else s0.t + 0.5 * dt
+        th, th_d, th_dd = inputs.hinge_motion(t1)
+        if model.hub_rotation_prescribed:
+            hub_motion = np.array(inputs.hub_schedule.evaluate(t1), dtype=float)
+        else:
+            hub_motion = _ZERO3
+        scales = np.array([ld.time_function.evaluate(t_eval)[0] for ld in sc.loads],
+                          dtype=float)
+        e_R = dyn.radial_direction(sc.orbit, t_eval) if mc.gg else _ZERO3
+        strains = s0.strains
+        if strains is None:
+            strains = _no_strains(mc)
+        state0 = (s0.x, s0.R, s0.v, s0.W, s0.a, s0.A, strains.Gamma, strains.K)
+        step = (float(dt), float(t_eval), th, th_d, th_dd, hub_motion, scales, e_R)
+        reuse = self.settings.tangent_reuse
+        use_kept = bool(reuse and self._factor is not None and self._factor_dt == dt
+                        and self._factor_age <= reuse)
+        hist = np.zeros(mc.max_iterations + 2)
+        code, its, n_fresh, wk, turn = step_kernels.newton_step(mc, state0, step, self._kept,
+                                                                use_kept, hist)
+        self.n_factorisations += n_fresh
+        if reuse and n_fresh:
+            self._factor, self._factor_dt, self._factor_age = True, dt, 0
+        n_hist = its if code == step_kernels.FAIL_NONFINITE_INCREMENT else its + 1
+        reason = FAST_REASONS[code].format(mc.max_iterations)
+        converged = code <= step_kernels.CONVERGED_INCREMENT
+        res = NewtonResult(None, None, converged, int(its), tuple(hist[:n_hist].tolist()), (),
+                           reason)
+        if not converged:
+            self._factor = None
+            return None, res
+        self._factor_age += 1
+        strains = beam.Strains(wk[13], wk[14], None, None) if mc.elastic else None
+        d = dict(x=wk[2], R=wk[3], v=wk[4], W=wk[5], a=wk[6], A=wk[7], r_x=wk[9],
+                 r_m=wk[10], x_arm=wk[12], strains=strains)
+        return self._new_state(s0, dt, d, turn), res
+
     def _try(self, s0, dt, inputs):
+        if self.compiled:
+            return self._try_compiled(s0, dt, inputs)
         st = self.settings
         res = newton_solve(
             evaluate=lambda z: self._evaluate(s0, z, dt, inputs),
@@ -319,13 +494,15 @@ class Stepper:
         self._factor_age += 1
         return self._new_state(s0, dt, res.evaluation.data), res
 
-    def _new_state(self, s0, dt, d):
+    def _new_state(self, s0, dt, d, turn=None):
+        """Return the ``State`` at the step's end; ``turn``: the hub's turn about the axis."""
         model = self.model
         strains = d['strains']
-        if strains is None:
+        if strains is None and not self.compiled:
             strains = dyn.element_strains(model, d['x'], d['R'])
-        dth = log_so3(s0.R[0].T @ d['R'][0])
-        hub_angle = s0.hub_angle + float(dth @ model.deploy_axis_B)
+        if turn is None:
+            turn = float(log_so3(s0.R[0].T @ d['R'][0]) @ model.deploy_axis_B)
+        hub_angle = s0.hub_angle + turn
         s = State(t=s0.t + dt, x=d['x'], R=d['R'], v=d['v'], W=d['W'], a=d['a'], A=d['A'],
                   strains=strains, hub_angle=hub_angle, reaction_x=d['r_x'],
                   reaction_m=d['r_m'], arm_origin=d['x_arm'], step_index=s0.step_index + 1)
@@ -361,6 +538,15 @@ class Stepper:
                 return s, StepReport(True, state.t, dt, total_it, level, tuple(hist))
         return None, StepReport(False, state.t, dt, total_it, self.settings.max_step_cuts,
                                 tuple(hist), reason)
+
+
+_ZERO3 = np.zeros(3)
+
+
+def _no_strains(mc):
+    """Zero strains of the compiled model's shape, for a start state without any."""
+    zeros = np.zeros((mc.elements.shape[0], mc.N.shape[0], 3))
+    return beam.Strains(zeros, zeros, None, None)
 
 
 def initial_state(model, inputs, t0=0.0):

@@ -1,7 +1,8 @@
 """Speed settings: the compiled kernels (``kernels``) and the BLAS thread count.
 
-``kernels`` is the ``_kernels`` module when numba is installed, else None; set
-``FLEX_DEPLOY_SIM_NO_JIT=1`` to use the numpy reference versions everywhere.
+``kernels`` is the ``_kernels`` module (the element and SO(3) kernels) and ``step_kernels``
+the ``_step_kernels`` module (the whole Newton step) when numba is installed, else both are
+None; set ``FLEX_DEPLOY_SIM_NO_JIT=1`` to use the numpy reference versions everywhere.
 
 ``limit_blas_threads()`` caps BLAS at ``FLEX_DEPLOY_SIM_BLAS_THREADS`` threads (default 1;
 0 leaves BLAS alone). The solver's dense factorisations are small (up to a few hundred
@@ -15,11 +16,14 @@ import os
 from threadpoolctl import threadpool_limits
 
 kernels = None
+step_kernels = None
 if not os.environ.get('FLEX_DEPLOY_SIM_NO_JIT'):
     try:
         from flex_deploy_sim import _kernels as kernels
+        from flex_deploy_sim import _step_kernels as step_kernels
     except ImportError:          # numba not installed: the numpy versions serve
         kernels = None
+        step_kernels = None
 
 
 _BLAS_LIMIT = []

@@ -74,3 +74,17 @@ def test_compiled_midpoint_tangent_matches_the_numpy_reference():
     K_np = dynamics.averaged_tangent_numpy(*args)
     K_jit = dynamics.averaged_tangent(*args)
     assert np.abs(K_jit - K_np).max() <= 1e-9 * np.abs(K_np).max()
+
+
+def test_compiled_tangent_matches_the_numpy_reference():
+    """Check the compiled element tangent against the numpy one (1e-9 relative).
+
+    Same differences, so only round-off in the differenced forces separates them; on curved,
+    strongly deformed elements, also with a relative angle near pi.
+    """
+    for seed, big in ((1, None), (2, None), (3, 3.1), (4, -3.05)):
+        ref, x, R = _element_state(seed, big)
+        K_np = beam.tangent_numpy(ref, x, R)
+        K_jit = beam.tangent(ref, x, R)
+        assert K_jit.shape == (ref.n_el, 18, 18)
+        assert np.abs(K_jit - K_np).max() <= 1e-9 * np.abs(K_np).max()

@@ -1,0 +1,953 @@
+"""The whole Newton step of ``integrators.Stepper`` as one compiled (numba) function.
+
+``newton_step`` does what ``Stepper._try`` does through ``newton.newton_solve`` and
+``dynamics``: the predictor, the master rates of the scheme, the slave maps, the residual of
+the trapezoidal or of the midpoint equations with its force scale, the reduced tangent
+``T^T K T`` (row-weighted), its factorisation, the update, the report's increment test or
+the residual test with the round-off rules, and the safeguarded modified Newton of
+``solver.tangent_reuse``. The formulas are those of the Python modules, line for line (their
+docstrings explain them); ``test_fast_step.py`` checks that both paths give the same steps
+to round-off. Why: in Python every residual evaluation costs some 60 numpy calls (0.3 ms)
+and every tangent about 1 ms of overhead; compiled, a step of the bundled cases takes a few
+tenths of a millisecond (README, "Performance").
+
+The reduced tangent is stored and factorised as a band matrix (LU with partial pivoting,
+LAPACK's ``gbtrf`` scheme): the chain of bars numbered from the hub outward gives a
+half-bandwidth of about three nodes' dofs whatever the mesh, so the cost of a step grows
+linearly with the number of elements.
+
+Importing this module raises ImportError when numba is not installed; the Python path then
+serves (as it does with ``FLEX_DEPLOY_SIM_NO_JIT=1``).
+"""
+
+import math
+
+from numba import njit
+import numpy as np
+
+from flex_deploy_sim._kernels import _exp, _forces_one, _log, _midpoint_nodes, _strains_one
+from flex_deploy_sim._kernels import averaged_tangent, tangent
+
+# The constants of flex_deploy_sim.newton (the loops must behave the same).
+STALL_FACTOR = 100.0
+FLOOR_LIMIT = 1e-6
+CONTRACTION = 0.3
+
+# Reason codes of newton_step (integrators.FAST_REASONS gives their texts).
+CONVERGED_RESIDUAL = 0
+CONVERGED_FLOOR = 1
+CONVERGED_INCREMENT = 2
+FAIL_NONFINITE_RESIDUAL = 3
+FAIL_NONFINITE_INCREMENT = 4
+FAIL_ITERATIONS = 5
+
+
+# -- small 3-vector and 3x3 helpers ------------------------------------------------------------
+@njit(cache=True)
+def _cross(a, b, out):
+    """Write ``a x b`` into ``out`` (3,)."""
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def _matvec(A, b, out):
+    """Write ``A b`` into ``out`` (3,)."""
+    for i in range(3):
+        out[i] = A[i, 0] * b[0] + A[i, 1] * b[1] + A[i, 2] * b[2]
+
+
+@njit(cache=True)
+def _tmatvec(A, b, out):
+    """Write ``A^T b`` into ``out`` (3,)."""
+    for i in range(3):
+        out[i] = A[0, i] * b[0] + A[1, i] * b[1] + A[2, i] * b[2]
+
+
+@njit(cache=True)
+def _matmul(A, B, out):
+    """Write ``A B`` into ``out`` (3, 3)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True)
+def _tmatmul(A, B, out):
+    """Write ``A^T B`` into ``out`` (3, 3)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[0, i] * B[0, j] + A[1, i] * B[1, j] + A[2, i] * B[2, j]
+
+
+@njit(cache=True)
+def _skew(a, out):
+    """Write ``skew(a)`` into ``out`` (3, 3)."""
+    out[0, 0] = 0.0
+    out[0, 1] = -a[2]
+    out[0, 2] = a[1]
+    out[1, 0] = a[2]
+    out[1, 1] = 0.0
+    out[1, 2] = -a[0]
+    out[2, 0] = -a[1]
+    out[2, 1] = a[0]
+    out[2, 2] = 0.0
+
+
+# -- band LU with partial pivoting -------------------------------------------------------------
+@njit(cache=True)
+def band_factor(ab, n, kl, mult, piv):
+    """Factorise the band matrix in ``ab`` in place; return False on a zero pivot.
+
+    Storage: entry (i, j) of the n x n matrix, ``|i - j| <= kl``, at ``ab[i, j - i + kl]``;
+    ``ab`` has ``3 kl + 1`` columns, the last ``kl`` hold the fill-in of the row swaps.
+    After the call ``ab`` holds U, ``mult[k, i]`` the multiplier of row ``k + 1 + i`` at
+    column k and ``piv[k]`` the row swapped with row k (as LAPACK's ``dgbtrf``: the
+    elimination is the product of the elementary steps, L is never permuted back).
+    """
+    w = 2 * kl
+    for k in range(n):
+        last = min(k + kl, n - 1)
+        p = k
+        best = abs(ab[k, kl])
+        for i in range(k + 1, last + 1):
+            v = abs(ab[i, k - i + kl])
+            if v > best:
+                best = v
+                p = i
+        piv[k] = p
+        if best == 0.0 or not math.isfinite(best):
+            return False
+        jmax = min(k + w, n - 1)
+        if p != k:
+            for j in range(k, jmax + 1):
+                tmp = ab[k, j - k + kl]
+                ab[k, j - k + kl] = ab[p, j - p + kl]
+                ab[p, j - p + kl] = tmp
+        pivot = ab[k, kl]
+        for i in range(k + 1, last + 1):
+            li = ab[i, k - i + kl] / pivot
+            mult[k, i - k - 1] = li
+            ab[i, k - i + kl] = 0.0
+            if li != 0.0:
+                for j in range(k + 1, jmax + 1):
+                    ab[i, j - i + kl] -= li * ab[k, j - k + kl]
+    return True
+
+
+@njit(cache=True)
+def band_solve(ab, n, kl, mult, piv, b, out):
+    """Solve with the factors of ``band_factor``: ``out = A^-1 b`` (``b`` is kept)."""
+    for i in range(n):
+        out[i] = b[i]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = out[k]
+            out[k] = out[p]
+            out[p] = tmp
+        last = min(k + kl, n - 1)
+        for i in range(k + 1, last + 1):
+            out[i] -= mult[k, i - k - 1] * out[k]
+    w = 2 * kl
+    for k in range(n - 1, -1, -1):
+        s = out[k]
+        for j in range(k + 1, min(k + w, n - 1) + 1):
+            s -= ab[k, j - k + kl] * out[j]
+        out[k] = s / ab[k, kl]
+
+
+# -- the evaluation of one iterate -------------------------------------------------------------
+@njit(cache=True)
+def _make_work(P, n_el, n_gp, n_free):
+    """Return the arrays of one evaluation (see ``_evaluate``)."""
+    return (np.empty((P, 3)), np.empty((P, 3, 3)),             # 0, 1: z (master x, R)
+            np.empty((P, 3)), np.empty((P, 3, 3)),             # 2, 3: x1, R1 (physical)
+            np.empty((P, 3)), np.empty((P, 3)),                # 4, 5: v1, W1
+            np.empty((P, 3)), np.empty((P, 3)),                # 6, 7: a1, A1
+            np.empty((P, 3)), np.empty((P, 3)),                # 8, 9: arm, r_x
+            np.empty((P, 3)), np.empty((P, 3)),                # 10, 11: r_m, m_in
+            np.empty((P, 3)),                                  # 12: x_arm
+            np.zeros((n_el, n_gp, 3)), np.zeros((n_el, n_gp, 3)),  # 13, 14: Gamma1, K1
+            np.empty(n_free),                                  # 15: r
+            np.empty(2))                                       # 16: [norm r, scale]
+
+
+@njit(cache=True)
+def _mass_times(mc, u, out):
+    """Write the translational mass times the node vectors ``u`` (P, 3) into ``out``."""
+    out[:, :] = 0.0
+    el = mc.elements
+    for e in range(el.shape[0]):
+        for i in range(3):
+            pi = el[e, i]
+            for j in range(3):
+                m = mc.M_e[e, i, j]
+                pj = el[e, j]
+                for c in range(3):
+                    out[pi, c] += m * u[pj, c]
+    if mc.hub_mass > 0.0:
+        for c in range(3):
+            out[0, c] += mc.hub_mass * u[0, c]
+
+
+@njit(cache=True)
+def _evaluate(mc, s0, step, wk, tmp):
+    """Evaluate the step equations at the iterate in ``wk[0]``, ``wk[1]``; fill ``wk``.
+
+    As ``Stepper._evaluate`` (``_master_rates``, ``dynamics.physical_kinematics``, the
+    scheme's residual, ``map_to_masters_many`` and the force scale).
+    """
+    x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0 = s0
+    dt, t_eval, d_map, dd_map, ddd_map, Q_map, WQ, AQ, Rh, Wh, Ah, load_scale, e_R = step
+    zx, zR, x1, R1, v1, W1, a1, A1, arm, r_x, r_m, m_in, x_arm, Gam1, Kap1, r, norms = wk
+    vm, Wm, am, Am, f_in, f_int, f_ext, m_int, m_ext, R_ev, Mx, F = tmp
+    P = x0.shape[0]
+    trap = mc.scheme == 0
+    th = np.empty(3)
+    rel = np.empty((3, 3))
+    w3 = np.empty(3)
+    u3 = np.empty(3)
+    q3 = np.empty(3)
+    g3 = np.empty(3)
+    # Master rates (Stepper._master_rates).
+    for p in range(P):
+        for c in range(3):
+            vm[p, c] = v0[p, c]
+            am[p, c] = a0[p, c]
+            Wm[p, c] = W0[p, c]
+            Am[p, c] = A0[p, c]
+        if mc.tr_free[p]:
+            for c in range(3):
+                if trap:
+                    am[p, c] = (4.0 / dt ** 2 * (zx[p, c] - x0[p, c] - dt * v0[p, c])
+                                - a0[p, c])
+                    vm[p, c] = v0[p, c] + 0.5 * dt * (a0[p, c] + am[p, c])
+                else:
+                    vm[p, c] = 2.0 / dt * (zx[p, c] - x0[p, c]) - v0[p, c]
+                    am[p, c] = (vm[p, c] - v0[p, c]) / dt
+        if mc.rot_free[p]:
+            _tmatmul(R0[p], zR[p], rel)
+            _log(rel, th)
+            for c in range(3):
+                if trap:
+                    Am[p, c] = 4.0 / dt ** 2 * (th[c] - dt * W0[p, c]) - A0[p, c]
+                    Wm[p, c] = W0[p, c] + 0.5 * dt * (A0[p, c] + Am[p, c])
+                else:
+                    Wm[p, c] = 2.0 / dt * th[c] - W0[p, c]
+                    Am[p, c] = (Wm[p, c] - W0[p, c]) / dt
+    if mc.hub_fixed:
+        for c in range(3):
+            vm[0, c] = 0.0
+            am[0, c] = 0.0
+    if mc.hub_prescribed:
+        zR[0, :, :] = Rh
+        for c in range(3):
+            Wm[0, c] = Wh[c]
+            Am[0, c] = Ah[c]
+    # Physical kinematics (dynamics.physical_kinematics).
+    dd_N = np.empty(3)
+    ddd_N = np.empty(3)
+    for p in range(P):
+        m = mc.master[p]
+        Rm = zR[m]
+        _matvec(Rm, d_map[p], w3)
+        for c in range(3):
+            arm[p, c] = w3[c]
+        _matvec(Rm, dd_map[p], dd_N)
+        _matvec(Rm, ddd_map[p], ddd_N)
+        _matvec(Rm, Wm[m], w3)                      # w
+        _matvec(Rm, Am[m], g3)                      # alpha
+        _matmul(Rm, Q_map[p], R1[p])
+        _cross(w3, arm[p], u3)                      # w x arm
+        _cross(w3, u3, q3)                          # w x (w x arm)
+        for c in range(3):
+            x1[p, c] = zx[m, c] + arm[p, c]
+            v1[p, c] = vm[m, c] + u3[c] + dd_N[c]
+        _cross(g3, arm[p], u3)                      # alpha x arm
+        for c in range(3):
+            a1[p, c] = am[m, c] + u3[c] + q3[c] + ddd_N[c]
+        _cross(w3, dd_N, u3)
+        for c in range(3):
+            a1[p, c] += 2.0 * u3[c]
+        _tmatvec(Q_map[p], Wm[m], w3)               # Q^T W_m
+        _tmatvec(Q_map[p], Am[m], g3)               # Q^T A_m
+        _cross(WQ[p], w3, u3)
+        for c in range(3):
+            W1[p, c] = w3[c] + WQ[p, c]
+            A1[p, c] = g3[c] - u3[c] + AQ[p, c]
+    # Inertia.
+    J = mc.J_nodes
+    if trap:
+        _mass_times(mc, a1, f_in)
+        for p in range(P):
+            _matvec(J[p], W1[p], w3)                # J W
+            _matvec(J[p], A1[p], g3)                # J A
+            _cross(W1[p], w3, u3)
+            for c in range(3):
+                q3[c] = g3[c] + u3[c]
+            _matvec(R1[p], q3, w3)
+            for c in range(3):
+                m_in[p, c] = w3[c]
+        for p in range(P):
+            for c in range(3):
+                x_arm[p, c] = x1[p, c]
+    else:
+        for p in range(P):
+            for c in range(3):
+                u3[c] = v1[p, c] - v0[p, c]
+                x_arm[p, c] = 0.5 * (x0[p, c] + x1[p, c])
+                arm[p, c] = 0.5 * (arm0[p, c] + arm[p, c])
+            for c in range(3):
+                Mx[p, c] = u3[c] / dt
+        _mass_times(mc, Mx, f_in)
+        for p in range(P):
+            _matvec(J[p], W1[p], w3)
+            _matvec(R1[p], w3, g3)
+            for c in range(3):
+                m_in[p, c] = (g3[c] - H0[p, c]) / dt
+    # Internal forces.
+    f_int[:, :] = 0.0
+    m_int[:, :] = 0.0
+    if mc.elastic:
+        _internal(mc, s0, wk, trap, f_int, m_int)
+    # Applied loads, at the instant and configuration where the equations hold.
+    f_ext[:, :] = 0.0
+    m_ext[:, :] = 0.0
+    if mc.has_loads or mc.gg:
+        if trap:
+            R_ev[:, :, :] = R1
+        else:
+            for p in range(P):
+                _tmatmul(R0[p], R1[p], rel)
+                _log(rel, th)
+                for c in range(3):
+                    th[c] *= 0.5
+                _exp(th, rel)
+                _matmul(R0[p], rel, R_ev[p])
+        for k in range(mc.load_node.shape[0]):
+            s = load_scale[k]
+            if s == 0.0:
+                continue
+            p = mc.load_node[k]
+            fr = mc.load_frame[k]
+            for c in range(3):
+                u3[c] = s * mc.load_force[k, c]
+                q3[c] = s * mc.load_moment[k, c]
+            if fr == 0:
+                for c in range(3):
+                    w3[c] = u3[c]
+                    g3[c] = q3[c]
+            else:
+                pf = 0 if fr == 1 else p
+                _matvec(R_ev[pf], u3, w3)
+                _matvec(R_ev[pf], q3, g3)
+            for c in range(3):
+                f_ext[p, c] += w3[c]
+                m_ext[p, c] += g3[c]
+        if mc.gg:
+            n2 = mc.mean_motion ** 2
+            _mass_times(mc, x_arm, Mx)
+            for p in range(P):
+                s = Mx[p, 0] * e_R[0] + Mx[p, 1] * e_R[1] + Mx[p, 2] * e_R[2]
+                for c in range(3):
+                    f_ext[p, c] -= n2 * (Mx[p, c] - 3.0 * s * e_R[c])
+                _tmatvec(R_ev[p], e_R, w3)
+                _matvec(J[p], w3, u3)
+                _matvec(R_ev[p], u3, g3)           # J_N e
+                _cross(e_R, g3, w3)
+                for c in range(3):
+                    m_ext[p, c] += 3.0 * n2 * w3[c]
+    # Residual and its mapping onto the free master dofs.
+    phys = 0.0
+    L2 = mc.L * mc.L
+    for p in range(P):
+        for c in range(3):
+            r_x[p, c] = f_in[p, c] + f_int[p, c] - f_ext[p, c]
+            r_m[p, c] = m_in[p, c] + m_int[p, c] - m_ext[p, c]
+            phys += f_in[p, c] ** 2 + f_int[p, c] ** 2 + f_ext[p, c] ** 2
+            phys += (m_in[p, c] ** 2 + m_int[p, c] ** 2 + m_ext[p, c] ** 2) / L2
+    terms = 1e-9 * mc.total_mass * mc.L / dt ** 2
+    rn = 0.0
+    for part in range(4):
+        F[:, :] = 0.0
+        for p in range(P):
+            m = mc.master[p]
+            for c in range(3):
+                if part == 0:
+                    u3[c] = r_x[p, c]
+                    q3[c] = r_m[p, c]
+                elif part == 1:
+                    u3[c] = f_in[p, c]
+                    q3[c] = m_in[p, c]
+                elif part == 2:
+                    u3[c] = f_int[p, c]
+                    q3[c] = m_int[p, c]
+                else:
+                    u3[c] = f_ext[p, c]
+                    q3[c] = m_ext[p, c]
+            _cross(arm[p], u3, w3)
+            for c in range(3):
+                F[m, c] += u3[c]
+                F[m, 3 + c] += q3[c] + w3[c]
+        ss = 0.0
+        for p in range(P):
+            for k in range(6):
+                i = mc.dof_index[p, k]
+                if i >= 0:
+                    val = F[p, k] * mc.res_weights[i]
+                    ss += val * val
+                    if part == 0:
+                        r[i] = val
+        if part == 0:
+            rn = math.sqrt(ss)
+        else:
+            terms = max(terms, math.sqrt(ss))
+    tol = mc.residual_tol
+    roundoff = 4.0 * np.finfo(np.float64).eps * math.sqrt(max(r.shape[0], 1)) * math.sqrt(phys)
+    norms[0] = rn
+    norms[1] = max(terms, (mc.floor + roundoff) / tol)
+
+
+@njit(cache=True)
+def _gather(mc, x, R, xe, Re):
+    """Copy the element node arrays of ``x`` (P, 3), ``R`` (P, 3, 3) into (n_el, 3, ...)."""
+    el = mc.elements
+    for e in range(el.shape[0]):
+        for i in range(3):
+            p = el[e, i]
+            for a in range(3):
+                xe[e, i, a] = x[p, a]
+                for b in range(3):
+                    Re[e, i, a, b] = R[p, a, b]
+
+
+@njit(cache=True)
+def _internal(mc, s0, wk, trap, f_int, m_int):
+    """Add the internal node forces and moments of the scheme into ``f_int``, ``m_int``."""
+    x0, R0 = s0[0], s0[1]
+    G0s, K0s = s0[6], s0[7]
+    x1, R1 = wk[2], wk[3]
+    Gam1, Kap1 = wk[13], wk[14]
+    el = mc.elements
+    N = mc.N
+    n_gp = N.shape[0]
+    xe = np.empty((3, 3))
+    Re = np.empty((3, 3, 3))
+    x0e = np.empty((3, 3))
+    R0e = np.empty((3, 3, 3))
+    Rg1 = np.empty((n_gp, 3, 3))
+    dx1 = np.empty((n_gp, 3))
+    xm = np.empty((3, 3))
+    Rm = np.empty((3, 3, 3))
+    Gm = np.empty((n_gp, 3))
+    Km = np.empty((n_gp, 3))
+    Rgm = np.empty((n_gp, 3, 3))
+    dxm = np.empty((n_gp, 3))
+    Nm = np.empty((n_gp, 3))
+    Mm = np.empty((n_gp, 3))
+    rel = np.empty((3, 3))
+    th = np.empty(3)
+    E = np.empty((3, 3))
+    f = np.empty((3, 3))
+    mom = np.empty((3, 3))
+    for e in range(el.shape[0]):
+        for i in range(3):
+            p = el[e, i]
+            for a in range(3):
+                xe[i, a] = x1[p, a]
+                x0e[i, a] = x0[p, a]
+                for b in range(3):
+                    Re[i, a, b] = R1[p, a, b]
+                    R0e[i, a, b] = R0[p, a, b]
+        _strains_one(Re, xe, N, mc.dN_ds[e], mc.Gamma0[e], mc.K0[e], Gam1[e], Kap1[e],
+                     Rg1, dx1)
+        if trap:
+            for g in range(n_gp):
+                for c in range(3):
+                    Nm[g, c] = mc.C_N[e, c] * Gam1[e, g, c]
+                    Mm[g, c] = mc.C_M[e, c] * Kap1[e, g, c]
+            _forces_one(Rg1, dx1, Nm, Mm, mc.wj[e], mc.dN_ds[e], N, f, mom)
+        else:
+            _midpoint_nodes(x0e, R0e, xe, Re, xm, Rm, rel, th, E)
+            _strains_one(Rm, xm, N, mc.dN_ds[e], mc.Gamma0[e], mc.K0[e], Gm, Km, Rgm, dxm)
+            for g in range(n_gp):
+                for c in range(3):
+                    Nm[g, c] = mc.C_N[e, c] * 0.5 * (G0s[e, g, c] + Gam1[e, g, c])
+                    Mm[g, c] = mc.C_M[e, c] * 0.5 * (K0s[e, g, c] + Kap1[e, g, c])
+            _forces_one(Rgm, dxm, Nm, Mm, mc.wj[e], mc.dN_ds[e], N, f, mom)
+        for i in range(3):
+            p = el[e, i]
+            for c in range(3):
+                f_int[p, c] += f[i, c]
+                m_int[p, c] += mom[i, c]
+
+
+# -- the reduced tangent -----------------------------------------------------------------------
+@njit(cache=True)
+def _add_block(mc, arm, p, q, B, ab, kl):
+    """Add the physical 6x6 block ``B`` at nodes (p, q) as ``T_p^T B T_q`` into ``ab``.
+
+    ``T_p`` maps the master's increments onto node p's: ``dx_p = dx_m - skew(arm_p) dth_m``,
+    ``dth_p = dth_m``; rows carry the residual weights.
+    """
+    mp = mc.master[p]
+    mq = mc.master[q]
+    C = np.empty((6, 6))
+    for i in range(6):
+        for j in range(6):
+            C[i, j] = B[i, j]
+    if mq != q:
+        # C T_q: the rotation columns get -B[:, :3] skew(arm_q).
+        a0, a1, a2 = arm[q, 0], arm[q, 1], arm[q, 2]
+        for i in range(6):
+            b0, b1, b2 = B[i, 0], B[i, 1], B[i, 2]
+            # row b of B's translation part times -skew(a): -(b x ... ) = (a x b)^T form.
+            C[i, 3] += -(b1 * a2 - b2 * a1)
+            C[i, 4] += -(b2 * a0 - b0 * a2)
+            C[i, 5] += -(b0 * a1 - b1 * a0)
+    if mp != p:
+        # T_p^T C: the rotation rows get + skew(arm_p) C[:3, :].
+        a0, a1, a2 = arm[p, 0], arm[p, 1], arm[p, 2]
+        for j in range(6):
+            c0, c1, c2 = C[0, j], C[1, j], C[2, j]
+            C[3, j] += a1 * c2 - a2 * c1
+            C[4, j] += a2 * c0 - a0 * c2
+            C[5, j] += a0 * c1 - a1 * c0
+    for i in range(6):
+        ri = mc.dof_index[mp, i]
+        if ri < 0:
+            continue
+        wi = mc.res_weights[ri]
+        for j in range(6):
+            cj = mc.dof_index[mq, j]
+            if cj < 0:
+                continue
+            ab[ri, cj - ri + kl] += wi * C[i, j]
+
+
+@njit(cache=True)
+def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab):
+    """Assemble the row-weighted reduced tangent at the evaluation ``wk`` into ``ab``.
+
+    As ``Stepper._factorise`` with ``dynamics.physical_tangent`` and ``map_matrix``.
+    """
+    x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0 = s0
+    dt = step[0]
+    e_R = step[12]
+    x1, R1, W1, arm, r_x, m_in = wk[2], wk[3], wk[5], wk[8], wk[9], wk[11]
+    kl = mc.kl
+    ab[:, :] = 0.0
+    trap = mc.scheme == 0
+    if trap:
+        c_K, c_M, c_arm = 1.0, 4.0 / dt ** 2, 1.0
+    else:
+        c_K, c_M, c_arm = 0.5, 2.0 / dt ** 2, 0.5
+    el = mc.elements
+    n_el = el.shape[0]
+    if mc.elastic:
+        _gather(mc, x1, R1, xe1, Re1)
+        if trap:
+            Ke[:, :, :] = tangent(xe1, Re1, mc.C_N, mc.C_M, mc.N, mc.dN_ds, mc.Gamma0, mc.K0,
+                                  mc.wj, mc.hx, mc.hth)
+        else:
+            _gather(mc, x0, R0, xe0, Re0)
+            Ke[:, :, :] = averaged_tangent(xe0, Re0, xe1, Re1, G0s, K0s, mc.C_N, mc.C_M, mc.N,
+                                           mc.dN_ds, mc.Gamma0, mc.K0, mc.wj, mc.hx, mc.hth)
+    else:
+        Ke[:, :, :] = 0.0
+    G = np.zeros((3, 3))
+    if mc.gg:
+        n2 = mc.mean_motion ** 2
+        for i in range(3):
+            for j in range(3):
+                G[i, j] = c_K * n2 * ((1.0 if i == j else 0.0) - 3.0 * e_R[i] * e_R[j])
+    B = np.empty((6, 6))
+    for e in range(n_el):
+        for a in range(3):
+            for b in range(3):
+                m = mc.M_e[e, a, b]
+                for i in range(6):
+                    for j in range(6):
+                        B[i, j] = Ke[e, 6 * a + i, 6 * b + j]
+                for i in range(3):
+                    B[i, i] += c_M * m
+                    for j in range(3):
+                        B[i, j] += G[i, j] * m
+                _add_block(mc, arm, el[e, a], el[e, b], B, ab, kl)
+    # Rotational inertia blocks of every node, the hub's mass, the clamp-offset term.
+    P = x1.shape[0]
+    J = mc.J_nodes
+    S = np.empty((3, 3))
+    T1 = np.empty((3, 3))
+    T2 = np.empty((3, 3))
+    h3 = np.empty(3)
+    w3 = np.empty(3)
+    for p in range(P):
+        B[:, :] = 0.0
+        if trap:
+            # -skew(m_in) + R (c_M J + 2/dt (skew(W) J - skew(J W))) R^T
+            _matvec(J[p], W1[p], h3)
+            _skew(W1[p], S)
+            _matmul(S, J[p], T1)
+            _skew(h3, S)
+            for i in range(3):
+                for j in range(3):
+                    T1[i, j] = c_M * J[p, i, j] + 2.0 / dt * (T1[i, j] - S[i, j])
+            _skew(m_in[p], S)
+            for i in range(3):
+                for j in range(3):
+                    B[3 + i, 3 + j] = -S[i, j]
+        else:
+            # -skew(R J W) / dt + c_M R J R^T
+            _matvec(J[p], W1[p], w3)
+            _matvec(R1[p], w3, h3)
+            _skew(h3, S)
+            for i in range(3):
+                for j in range(3):
+                    B[3 + i, 3 + j] = -S[i, j] / dt
+                    T1[i, j] = c_M * J[p, i, j]
+        _matmul(R1[p], T1, T2)
+        for i in range(3):
+            for j in range(3):
+                B[3 + i, 3 + j] += (T2[i, 0] * R1[p, j, 0] + T2[i, 1] * R1[p, j, 1]
+                                    + T2[i, 2] * R1[p, j, 2])
+        if p == 0 and mc.hub_mass > 0.0:
+            for i in range(3):
+                B[i, i] += c_M * mc.hub_mass
+                for j in range(3):
+                    B[i, j] += G[i, j] * mc.hub_mass
+        _add_block(mc, arm, p, p, B, ab, kl)
+    for p in range(P):
+        m = mc.master[p]
+        if m == p:
+            continue
+        # c_arm skew(r_x) skew(arm) on the master's rotation block.
+        _skew(r_x[p], S)
+        _skew(arm[p], T1)
+        _matmul(S, T1, T2)
+        B[:, :] = 0.0
+        for i in range(3):
+            for j in range(3):
+                B[3 + i, 3 + j] = c_arm * T2[i, j]
+        _add_block(mc, arm, m, m, B, ab, kl)
+
+
+# -- the slave maps at the step's end ---------------------------------------------------------
+@njit(cache=True)
+def _chain_point(Qk, Wk, Ak, s, c, c_d, c_dd, d, dd, ddd, work):
+    """Write the offset of the point at arc length ``s`` of a rigid bar and its rates.
+
+    The bar starts at ``c`` (rates ``c_d``, ``c_dd``) with axes ``Qk`` turning at the
+    material ``Wk``, ``Ak``: ``d = c + Qk r``, ``dd = c_d + Qk (W x r)``, ``ddd = c_dd +
+    Qk (A x r + W x (W x r))`` with ``r = s e1``. The outputs may be the inputs ``c...``.
+    """
+    r, w_r, u, v, q, t = work[0], work[1], work[2], work[3], work[4], work[5]
+    r[0] = s
+    _cross(Wk, r, w_r)
+    _cross(Ak, r, u)
+    _cross(Wk, w_r, v)
+    for i in range(3):
+        q[i] = u[i] + v[i]
+    _matvec(Qk, r, u)
+    _matvec(Qk, w_r, v)
+    _matvec(Qk, q, t)
+    for i in range(3):
+        d[i] = c[i] + u[i]
+        dd[i] = c_d[i] + v[i]
+        ddd[i] = c_dd[i] + t[i]
+
+
+@njit(cache=True)
+def slave_maps(mc, th, th_d, th_dd):
+    """Return ``(d, dd, ddd, Q, W_Q, A_Q)`` as ``dynamics.slave_maps`` (and ``rigid_chain``).
+
+    ``th``, ``th_d``, ``th_dd``: the hinge angles [rad], rates and accelerations.
+    """
+    P = mc.master.shape[0]
+    d = np.zeros((P, 3))
+    dd = np.zeros((P, 3))
+    ddd = np.zeros((P, 3))
+    Q = np.empty((P, 3, 3))
+    WQ = np.zeros((P, 3))
+    AQ = np.zeros((P, 3))
+    phi = np.empty(3)
+    E = np.empty((3, 3))
+    if not mc.rigid:
+        d[:, :] = mc.d_static
+        Q[:, :, :] = mc.Q_static
+        for k in range(mc.hinge_root.shape[0]):
+            p = mc.hinge_root[k]
+            for c in range(3):
+                phi[c] = mc.hinge_axis[k, c] * (mc.hinge_offset[k] + th[k])
+                WQ[p, c] = th_d[k] * mc.hinge_axis[k, c]
+                AQ[p, c] = th_dd[k] * mc.hinge_axis[k, c]
+            _exp(phi, Q[p])
+        return d, dd, ddd, Q, WQ, AQ
+    # The rigid chain (model.rigid_chain): every bar node on the base, bar after bar.
+    for p in range(P):
+        for i in range(3):
+            for j in range(3):
+                Q[p, i, j] = 1.0 if i == j else 0.0
+    cpos = mc.root_point.copy()
+    c_d = np.zeros(3)
+    c_dd = np.zeros(3)
+    Qk = mc.dcm_first.copy()
+    Wk = np.zeros(3)
+    Ak = np.zeros(3)
+    Qn = np.empty((3, 3))
+    w_in = np.empty(3)
+    u = np.empty(3)
+    v = np.empty(3)
+    work = np.zeros((6, 3))
+    for k in range(mc.bar_start.shape[0]):
+        if k > 0:
+            h = k - 1
+            a = mc.hinge_axis[h]
+            for c in range(3):
+                phi[c] = a[c] * (mc.hinge_offset[h] + th[h])
+            _exp(phi, E)
+            _tmatvec(E, Wk, w_in)
+            _tmatvec(E, Ak, u)
+            _cross(a, w_in, v)
+            for c in range(3):
+                Ak[c] = u[c] - th_d[h] * v[c] + th_dd[h] * a[c]
+                Wk[c] = w_in[c] + th_d[h] * a[c]
+            _matmul(Qk, E, Qn)
+            Qk[:, :] = Qn
+        n = mc.bar_count[k]
+        length = mc.bar_lengths[k]
+        step = length / (n - 1)
+        for i in range(n):
+            p = mc.bar_start[k] + i
+            _chain_point(Qk, Wk, Ak, i * step, cpos, c_d, c_dd, d[p], dd[p], ddd[p], work)
+            for c in range(3):
+                WQ[p, c] = Wk[c]
+                AQ[p, c] = Ak[c]
+            Q[p, :, :] = Qk
+        _chain_point(Qk, Wk, Ak, length, cpos, c_d, c_dd, cpos, c_d, c_dd, work)
+    return d, dd, ddd, Q, WQ, AQ
+
+
+# -- the Newton loop ---------------------------------------------------------------------------
+@njit(cache=True)
+def _apply(mc, zx, zR, dz, nx, nR):
+    """Write the iterate ``z + dz`` into ``nx``, ``nR`` (spatial spin on the rotations)."""
+    P = zx.shape[0]
+    phi = np.empty(3)
+    E = np.empty((3, 3))
+    for p in range(P):
+        for c in range(3):
+            i = mc.dof_index[p, c]
+            nx[p, c] = zx[p, c] + (dz[i] if i >= 0 else 0.0)
+            j = mc.dof_index[p, 3 + c]
+            phi[c] = dz[j] if j >= 0 else 0.0
+        if phi[0] == 0.0 and phi[1] == 0.0 and phi[2] == 0.0:
+            nR[p, :, :] = zR[p]
+        else:
+            _exp(phi, E)
+            _matmul(E, zR[p], nR[p])
+
+
+@njit(cache=True)
+def _distance(mc, x0, R0, zx, zR):
+    """Return the weighted norm of ``z - z_n`` (``Stepper._distance``)."""
+    s = 0.0
+    rel = np.empty((3, 3))
+    th = np.empty(3)
+    for p in range(zx.shape[0]):
+        if mc.tr_free[p]:
+            for c in range(3):
+                s += (zx[p, c] - x0[p, c]) ** 2
+        if mc.rot_free[p]:
+            _tmatmul(R0[p], zR[p], rel)
+            _log(rel, th)
+            s += (th[0] ** 2 + th[1] ** 2 + th[2] ** 2) * mc.L * mc.L
+    return math.sqrt(s)
+
+
+@njit(cache=True)
+def _predict(mc, s0, dt, zx, zR):
+    """Write the predictor into ``zx``, ``zR`` (``Stepper._predict``)."""
+    x0, R0, v0, W0, a0, A0 = s0[0], s0[1], s0[2], s0[3], s0[4], s0[5]
+    P = x0.shape[0]
+    if mc.predictor == 0:
+        zx[:, :] = x0
+        zR[:, :, :] = R0
+        return
+    phi = np.empty(3)
+    E = np.empty((3, 3))
+    for p in range(P):
+        for c in range(3):
+            zx[p, c] = x0[p, c] + dt * v0[p, c] + 0.25 * dt ** 2 * a0[p, c]
+            phi[c] = dt * W0[p, c] + 0.25 * dt ** 2 * A0[p, c]
+        _exp(phi, E)
+        _matmul(R0[p], E, zR[p])
+    if mc.hub_fixed:
+        for c in range(3):
+            zx[0, c] = x0[0, c]
+
+
+@njit(cache=True)
+def _factor_at(mc, s0, step, wk, buf, factor):
+    """Assemble and factorise the tangent at ``wk`` into ``factor``; False if singular."""
+    Ke, xe0, Re0, xe1, Re1 = buf
+    ab, mult, piv = factor
+    _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab)
+    return band_factor(ab, ab.shape[0], mc.kl, mult, piv)
+
+
+@njit(cache=True)
+def _solve_into(mc, factor, ok, r, dz):
+    """``dz = -K^-1 r`` with the factors, or NaN when the factorisation failed."""
+    if not ok:
+        dz[:] = np.nan
+        return
+    ab, mult, piv = factor
+    band_solve(ab, ab.shape[0], mc.kl, mult, piv, r, dz)
+    for i in range(dz.shape[0]):
+        dz[i] = -dz[i]
+
+
+@njit(cache=True)
+def _all_finite(v):
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _turn(mc, R0, R1):
+    """Return ``log(R0[0]^T R1[0]) . deploy_axis`` [rad]."""
+    rel = np.empty((3, 3))
+    th = np.empty(3)
+    _tmatmul(R0[0], R1[0], rel)
+    _log(rel, th)
+    a = mc.deploy_axis
+    return th[0] * a[0] + th[1] * a[1] + th[2] * a[2]
+
+
+@njit(cache=True)
+def newton_step(mc, s0, step, kept, use_kept, hist):
+    """Run the Newton iteration of one step; return ``(code, its, n_fresh, work, turn)``.
+
+    ``s0`` = ``(x, R, v, W, a, A, Gamma, K)`` of the start (``Gamma``, ``K`` the element
+    strains, zeros for the rigid model); ``step`` = ``(dt, t_eval, th, th_d, th_dd,
+    hub_motion, load_scale, e_R)``: the hinge angles, rates and accelerations and the
+    prescribed hub angle, rate and acceleration at the step's end (zeros when the hub
+    turns freely), the load factors and the orbit's radial direction at the instant where
+    the equations hold (``integrators.Stepper._try_compiled`` builds both).
+
+    ``kept`` is the (band, multipliers, pivots) factor kept from earlier steps: used when
+    ``use_kept`` (``solver.tangent_reuse``), and overwritten by every fresh factorisation
+    when ``mc.tangent_reuse > 0``. ``hist`` receives the residual norms (a count of them
+    is ``iterations + 1``, or ``+ 2`` after the increment test). ``code`` is one of the
+    module's reason codes; ``work`` holds the last evaluation (state at the step's end);
+    ``its`` counts the linear solves, ``n_fresh`` the factorisations, and ``turn`` [rad] is
+    the hub's rotation over the step about the deployment axis (``log(R_n^T R_n+1)`` of
+    node 0 projected on it).
+    """
+    x0, R0, v0, W0 = s0[0], s0[1], s0[2], s0[3]
+    P = x0.shape[0]
+    n_el = mc.elements.shape[0]
+    n_gp = mc.N.shape[0]
+    n = mc.res_weights.shape[0]
+    dt, t_eval, th, th_d, th_dd, hub_motion, load_scale, e_R = step
+    d_map, dd_map, ddd_map, Q_map, WQ, AQ = slave_maps(mc, th, th_d, th_dd)
+    Rh = np.empty((3, 3))
+    Wh = np.empty(3)
+    Ah = np.empty(3)
+    phi = np.empty(3)
+    E = np.empty((3, 3))
+    for c in range(3):
+        phi[c] = mc.hub_axis[c] * hub_motion[0]
+        Wh[c] = mc.hub_axis[c] * hub_motion[1]
+        Ah[c] = mc.hub_axis[c] * hub_motion[2]
+    _exp(phi, E)
+    _matmul(mc.hub_R0, E, Rh)
+    step = (dt, t_eval, d_map, dd_map, ddd_map, Q_map, WQ, AQ, Rh, Wh, Ah, load_scale, e_R)
+    # The start's spatial angular momenta R J W and lever arms x - x_master.
+    H0 = np.empty((P, 3))
+    arm0 = np.empty((P, 3))
+    w3 = np.empty(3)
+    for p in range(P):
+        _matvec(mc.J_nodes[p], W0[p], w3)
+        _matvec(R0[p], w3, H0[p])
+        for c in range(3):
+            arm0[p, c] = x0[p, c] - x0[mc.master[p], c]
+    s0 = (x0, R0, v0, W0, s0[4], s0[5], s0[6], s0[7], H0, arm0)
+    wk = _make_work(P, n_el, n_gp, n)
+    wn = _make_work(P, n_el, n_gp, n)
+    tmp = (np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)),
+           np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)),
+           np.empty((P, 3)), np.empty((P, 3, 3)), np.empty((P, 3)), np.empty((P, 6)))
+    buf = (np.empty((n_el, 18, 18)), np.empty((n_el, 3, 3)), np.empty((n_el, 3, 3, 3)),
+           np.empty((n_el, 3, 3)), np.empty((n_el, 3, 3, 3)))
+    if mc.tangent_reuse > 0:
+        own = kept
+    else:
+        own = (np.empty((n, 3 * mc.kl + 1)), np.empty((n, mc.kl)), np.empty(n, np.int64))
+    dz = np.empty(n)
+    iw = mc.inc_weights
+    _predict(mc, s0, dt, wk[0], wk[1])
+    _evaluate(mc, s0, step, wk, tmp)
+    n_fresh = 0
+    have_kept = use_kept
+    kept_ok = True
+    n_hist = 0
+    ratio_last = 0.0
+    for it in range(mc.max_iterations + 1):
+        rn = wk[16][0]
+        scale = wk[16][1]
+        hist[n_hist] = rn
+        n_hist += 1
+        if not math.isfinite(rn):
+            return FAIL_NONFINITE_RESIDUAL, it, n_fresh, wk, _turn(mc, R0, wk[3])
+        if rn <= mc.residual_tol * scale:
+            return CONVERGED_RESIDUAL, it, n_fresh, wk, _turn(mc, R0, wk[3])
+        if it > 0 and rn >= 0.5 * hist[n_hist - 2] and (
+                rn <= STALL_FACTOR * mc.residual_tol * scale
+                or (ratio_last < 1e-12 and rn <= FLOOR_LIMIT * scale)):
+            return CONVERGED_FLOOR, it, n_fresh, wk, _turn(mc, R0, wk[3])
+        if it == mc.max_iterations:
+            break
+        fresh = True
+        if have_kept:
+            fresh = False
+            _solve_into(mc, own, kept_ok, wk[15], dz)
+        else:
+            ok = _factor_at(mc, s0, step, wk, buf, own)
+            n_fresh += 1
+            if mc.tangent_reuse > 0:
+                have_kept = True
+                kept_ok = ok
+            _solve_into(mc, own, ok, wk[15], dz)
+        good = _all_finite(dz)
+        if good:
+            _apply(mc, wk[0], wk[1], dz, wn[0], wn[1])
+            _evaluate(mc, s0, step, wn, tmp)
+        if not fresh and not (good and wn[16][0] <= CONTRACTION * rn):
+            ok = _factor_at(mc, s0, step, wk, buf, own)
+            n_fresh += 1
+            kept_ok = ok
+            _solve_into(mc, own, ok, wk[15], dz)
+            good = _all_finite(dz)
+            if good:
+                _apply(mc, wk[0], wk[1], dz, wn[0], wn[1])
+                _evaluate(mc, s0, step, wn, tmp)
+        if not good:
+            return FAIL_NONFINITE_INCREMENT, it + 1, n_fresh, wk, _turn(mc, R0, wk[3])
+        wk, wn = wn, wk
+        s = 0.0
+        for i in range(n):
+            s += (dz[i] * iw[i]) ** 2
+        ratio_last = math.sqrt(s) / max(_distance(mc, x0, R0, wk[0], wk[1]), 1e-300)
+        if mc.increment_test and ratio_last < mc.increment_tol:
+            rn = wk[16][0]
+            hist[n_hist] = rn
+            if math.isfinite(rn):
+                return CONVERGED_INCREMENT, it + 1, n_fresh, wk, _turn(mc, R0, wk[3])
+            return FAIL_NONFINITE_RESIDUAL, it + 1, n_fresh, wk, _turn(mc, R0, wk[3])
+    return FAIL_ITERATIONS, mc.max_iterations, n_fresh, wk, _turn(mc, R0, wk[3])

@@ -1,0 +1,149 @@
+"""The compiled Newton step (``_step_kernels``) against the Python path it replaces.
+
+The compiled step implements the formulas of ``integrators`` and ``dynamics`` again, so
+every feature is run both ways here and the steps must agree to round-off: same iteration
+counts, states equal to 1e-9 relative (the two sum the same terms in different orders; the
+Newton tolerance is 1e-8 and more, so any formula difference shows far above this).
+"""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from flex_deploy_sim import _step_kernels as sk
+from flex_deploy_sim import integrators
+from flex_deploy_sim.integrators import half_bandwidth, Stepper
+from flex_deploy_sim.simulation import Simulation
+
+# Every feature of the step: schemes, hub fixed / free / prescribed, hinges, clamp offsets,
+# the rigid chain, loads in frames N and B, gravity gradient, no hub, both convergence
+# tests, the kept tangent.
+CASES = [
+    ('case1_2bar_L1_iratio5', {}, 12),
+    ('case1_2bar_L1_iratio5', {'solver.scheme': 'trapezoidal'}, 12),
+    ('case1_3bar_L2_iratio1', {'model': 'rigid'}, 12),
+    ('case1_3bar_L2_iratio1', {'model': 'rigid', 'solver.scheme': 'trapezoidal'}, 8),
+    ('case1_3bar_L1_iratio5', {'solver.tangent_reuse': 3}, 12),
+    ('spinup_kane', {}, 12),
+    ('spinup_simo', {'solver.convergence': 'increment'}, 8),
+    ('case2_2bar_L1_mratio02', {}, 8),
+    ('case2_2bar_L1_mratio02', {'solver.scheme': 'trapezoidal'}, 8),
+    ('part1_hub_beam', {}, 8),
+    ('flying_spaghetti', {}, 8),
+    ('flying_spaghetti', {'solver.predictor': 'constant'}, 4),
+]
+
+
+def _pair(name, overrides):
+    fast = Simulation(name, overrides or None)
+    slow = Simulation(name, overrides or None)
+    slow.stepper = Stepper(slow.model, slow.scenario.solver, compiled=False)
+    assert fast.stepper.compiled and not slow.stepper.compiled
+    return fast, slow
+
+
+def _rel(u, v):
+    return np.abs(np.asarray(u) - np.asarray(v)).max() / max(np.abs(v).max(), 1e-300)
+
+
+@pytest.mark.parametrize('name, overrides, n_steps', CASES)
+def test_compiled_step_equals_the_python_step(name, overrides, n_steps):
+    """Iterations equal; x, R, v, W, a, A, strains and hub angle agree to 1e-9 relative."""
+    fast, slow = _pair(name, overrides)
+    for _ in range(n_steps):
+        fast.advance()
+        slow.advance()
+        rf, rs = fast.last_report, slow.last_report
+        assert rf.iterations == rs.iterations
+        assert rf.step_cuts == rs.step_cuts
+        assert len(rf.residual_norms[-1]) == len(rs.residual_norms[-1])
+    a, b = fast.state, slow.state
+    for field in ('x', 'R', 'v', 'W', 'a', 'A', 'arm_origin'):
+        assert _rel(getattr(a, field), getattr(b, field)) < 1e-9, field
+    assert abs(a.hub_angle - b.hub_angle) <= 1e-9 * max(abs(b.hub_angle), 1e-6)
+    if b.strains is not None:
+        scale = max(np.abs(b.strains.Gamma).max(), 1e-12)
+        assert np.abs(a.strains.Gamma - b.strains.Gamma).max() < 1e-7 * scale
+        assert _rel(a.strains.K, b.strains.K) < 1e-7
+    # Reactions where they are not round-off (the clamp and the hinges carry loads).
+    if np.abs(b.reaction_x).max() > 1e-3:
+        assert _rel(a.reaction_x, b.reaction_x) < 1e-6
+    assert fast.stepper.n_factorisations == slow.stepper.n_factorisations
+
+
+def test_compiled_step_fails_like_the_python_step():
+    """An iteration cap that cannot be met: both paths fail with the same report."""
+    over = {'solver.max_iterations': 2, 'solver.max_step_cuts': 1, 'solver.dt': 2.0}
+    fast, slow = _pair('flying_spaghetti', over)
+    rf = fast.stepper.step(fast.state, fast.dt, fast.inputs)
+    rs = slow.stepper.step(slow.state, slow.dt, slow.inputs)
+    assert rf[0] is None and rs[0] is None
+    assert rf[1].reason == rs[1].reason == 'no convergence in 2 iterations'
+    assert rf[1].iterations == rs[1].iterations
+    assert np.allclose(rf[1].residual_norms[-1], rs[1].residual_norms[-1], rtol=1e-6)
+
+
+def _banded(rng, n, kl):
+    A = rng.standard_normal((n, n))
+    i, j = np.indices((n, n))
+    A[np.abs(i - j) > kl] = 0.0
+    A[np.arange(n), np.arange(n)] *= 1e-3      # small pivots: row swaps are needed
+    return A
+
+
+def _pack(A, kl):
+    n = A.shape[0]
+    ab = np.zeros((n, 3 * kl + 1))
+    for i in range(n):
+        for j in range(max(0, i - kl), min(n, i + kl + 1)):
+            ab[i, j - i + kl] = A[i, j]
+    return ab
+
+
+@pytest.mark.parametrize('n, kl', [(1, 0), (7, 1), (40, 5), (99, 17), (30, 29)])
+def test_band_lu_solves_like_lapack(n, kl):
+    """``band_factor`` + ``band_solve`` against a dense LAPACK solve: 1e-10 relative."""
+    rng = np.random.default_rng(n + kl)
+    A = _banded(rng, n, kl)
+    b = rng.standard_normal(n)
+    ab = _pack(A, kl)
+    mult = np.zeros((n, kl))
+    piv = np.zeros(n, dtype=np.int64)
+    assert sk.band_factor(ab, n, kl, mult, piv)
+    x = np.zeros(n)
+    sk.band_solve(ab, n, kl, mult, piv, b, x)
+    ref = sla.solve(A, b)
+    assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
+    assert np.abs(A @ x - b).max() <= 1e-10 * np.abs(b).max() * np.linalg.cond(A) ** 0.5
+
+
+def test_band_lu_reports_a_singular_matrix():
+    """A zero column gives False (the step then fails as a non-finite increment)."""
+    A = _banded(np.random.default_rng(0), 10, 2)
+    A[:, 4] = 0.0
+    mult = np.zeros((10, 2))
+    piv = np.zeros(10, dtype=np.int64)
+    assert not sk.band_factor(_pack(A, 2), 10, 2, mult, piv)
+
+
+def test_half_bandwidth_covers_the_reduced_tangent(monkeypatch):
+    """The structural band of ``half_bandwidth`` holds every nonzero of the Python tangent."""
+    sim = Simulation('case1_3bar_L1_iratio5')
+    slow = Stepper(sim.model, sim.scenario.solver, compiled=False)
+    kl, _ = half_bandwidth(sim.model)
+    s0 = sim.state
+    ev = slow._evaluate(s0, slow._predict(s0, sim.dt), sim.dt, sim.inputs)
+    seen = {}
+    real = integrators._solve_dense_or_sparse
+
+    def grab(K):
+        seen['K'] = K
+        return real(K)
+
+    monkeypatch.setattr(integrators, '_solve_dense_or_sparse', grab)
+    slow._factorise(s0, ev, sim.dt)
+    K = seen['K']
+    K = np.asarray(K.todense()) if hasattr(K, 'todense') else K
+    i, j = np.nonzero(K)
+    assert np.abs(i - j).max() <= kl
+    assert kl < 0.2 * K.shape[0]                 # and it is a narrow band
