@@ -26,8 +26,10 @@ exits 0.
 
 Each solve is timed with ``time.perf_counter`` around the solve only (model building and
 ``Assemble`` excluded; Exudyn's runs are short, so the best of ``REPEATS``); ours is timed
-around ``Simulation.run()`` (its per-step observation included). Exudyn records its
-outputs with in-memory sensors, no solution file. Exudyn's adaptive step is off, so a
+around its steps (``Simulation.advance``; the observations are computed afterwards from the
+kept states), with full Newton and with ``solver.tangent_reuse: REUSE`` (modified Newton:
+the element tangents kept and turned with the elements, refactorised every step). Exudyn
+records its outputs with in-memory sensors, no solution file. Exudyn's adaptive step is off, so a
 failing Newton iteration is reported as a divergence instead of being hidden by step cuts
 (with it on, the trapezoidal spin-up grinds through ever smaller steps and did not reach
 14 s in two minutes). Exudyn's default absolute Newton tolerance (1e-10) stalls at
@@ -50,6 +52,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from flex_deploy_sim.observables import observe  # noqa: E402
 from flex_deploy_sim.scenario import load_scenario  # noqa: E402
 from flex_deploy_sim.simulation import Simulation  # noqa: E402
 
@@ -58,6 +61,8 @@ CASE1 = 'case1_2bar_L1_iratio5'
 VERBOSE = 0
 REL_TOL = 1e-8
 SPIN_ABS_TOL = 1e-6
+# Our modified-Newton setting (solver.tangent_reuse) run besides full Newton.
+REUSE = 20
 CASE1_ABS_TOL = 1e-4
 LINEAR_SOLVER = 'EigenSparse'
 REPEATS = 3  # Exudyn runs take 0.1 s: best of 3; ours run once
@@ -264,16 +269,31 @@ def exudyn_case1(mods, n_elements, solver, end, abs_tol=CASE1_ABS_TOL):
     return res
 
 
-def ours(name, end):
-    """Run our ``Simulation`` of scenario ``name`` to ``end``; return a result dict."""
-    sim = Simulation(name, ['solver.dt=0.01'] if name == SPINUP else [])
+def ours(name, end, reuse=0):
+    """Run our ``Simulation`` of scenario ``name`` to ``end``; return a result dict.
+
+    Only the solver is timed (``Simulation.advance``, every step); the observations (hub
+    angle, tip deflection) are computed afterwards from the kept states, as Exudyn's
+    sensors record theirs outside its Newton loop. ``reuse``: ``solver.tangent_reuse``.
+    """
+    over = {'solver.tangent_reuse': reuse}
+    if name == SPINUP:
+        over['solver.dt'] = 0.01
+    sim = Simulation(name, over)
+    sim.advance()                       # load (or compile) the kernels outside the timing
+    sim.reset()
+    kept = [(sim.state, None)]
+    its = 0
     t0 = time.perf_counter()
-    obs = sim.run(until=end)
+    while sim.state.t < end - 1e-9 * sim.dt:
+        sim.advance()
+        its += sim.last_report.iterations
+        kept.append((sim.state, sim.last_report))
     wall = time.perf_counter() - t0
+    obs = [observe(sim.model, sim.inputs, s, r) for s, r in kept]
     t = np.array([o.t for o in obs])
     return {'wall': wall, 'ok': True, 'steps': len(obs) - 1, 'dt': sim.dt,
-            'newton': sum(o.newton_iterations for o in obs[1:]),
-            'factorisations': sim.stepper.n_factorisations, 't': t,
+            'newton': its, 'factorisations': sim.stepper.n_factorisations, 't': t,
             'tip': np.array([o.tip_deflection for o in obs]),
             'hub': np.array([o.hub_angle for o in obs])}
 
@@ -359,9 +379,15 @@ def main(argv=None):
     print(f'spin-up: ours (midpoint, 8 three-node elements) to {end_spin:g} s ...', flush=True)
     ref = ours(SPINUP, end_spin)
     ref_tip, ref_tpk = peak(ref)
-    ref_per = ref['wall'] / ref['steps']
     rows.append(row('spin-up', 'ours midpoint, 8 quadratic (3D)', ref,
                     f'tip min {ref_tip:.5f} m at {ref_tpk:.2f} s'))
+    fast = ours(SPINUP, end_spin, REUSE)
+    tip, tpk = peak(fast)
+    rows.append(row('spin-up', f'ours midpoint, tangent_reuse {REUSE}', fast,
+                    f'tip min {tip:.5f} m at {tpk:.2f} s '
+                    f'({100 * (tip - ref_tip) / abs(ref_tip):+.4f} %)'))
+    ours_per = {'full Newton': ref['wall'] / ref['steps'],
+                f'tangent_reuse {REUSE}': fast['wall'] / fast['steps']}
     for solver, label in (('trapezoidal', 'trapezoidal'), ('genalpha:0.9', 'gen-alpha 0.9')):
         for n_el in (8, 16):
             res = best_of(REPEATS, exudyn_spinup, mods, n_el, solver, end_spin)
@@ -369,20 +395,27 @@ def main(argv=None):
             dev = 100 * (tip - ref_tip) / abs(ref_tip)
             rows.append(row('spin-up', f'Exudyn {label}, {n_el} GE2D', res,
                             f'tip min {tip:.5f} m at {tpk:.2f} s ({dev:+.3f} %)'))
-            ratios.append(('spin-up', f'{label}, {n_el} GE2D',
-                           ref_per / (res['wall'] / max(res['steps'], 1))))
+            for mode, per in ours_per.items():
+                ratios.append(('spin-up', mode, f'{label}, {n_el} GE2D',
+                               per / (res['wall'] / max(res['steps'], 1))))
 
     print(f'Case 1: ours (midpoint, 4 three-node elements per bar) to {end_case:g} s ...',
           flush=True)
     ref = ours(CASE1, end_case)
     ref_hub = hub_at(ref, times)
-    ref_per = ref['wall'] / ref['steps']
 
     def hub_metric(values):
         return ', '.join(f'{v:.5f} @ {tq:g} s' for v, tq in zip(values, times))
 
     rows.append(row('Case 1', 'ours midpoint, 4+4 quadratic (3D)', ref,
                     'hub ' + hub_metric(ref_hub)))
+    fast = ours(CASE1, end_case, REUSE)
+    hub = hub_at(fast, times)
+    dev = ', '.join(f'{100 * (v - r) / abs(r):+.4f} %' for v, r in zip(hub, ref_hub))
+    rows.append(row('Case 1', f'ours midpoint, tangent_reuse {REUSE}', fast,
+                    f'hub {hub_metric(hub)} ({dev})'))
+    ours_per = {'full Newton': ref['wall'] / ref['steps'],
+                f'tangent_reuse {REUSE}': fast['wall'] / fast['steps']}
     for solver, label in (('trapezoidal', 'trapezoidal'), ('genalpha:0.9', 'gen-alpha 0.9')):
         for n_el in (4, 8):
             res = best_of(REPEATS, exudyn_case1, mods, n_el, solver, end_case)
@@ -390,15 +423,16 @@ def main(argv=None):
             dev = ', '.join(f'{100 * (v - r) / abs(r):+.3f} %' for v, r in zip(hub, ref_hub))
             rows.append(row('Case 1', f'Exudyn {label}, {n_el}+{n_el} GE2D', res,
                             f'hub {hub_metric(hub)} ({dev})'))
-            ratios.append(('Case 1', f'{label}, {n_el}+{n_el} GE2D',
-                           ref_per / (res['wall'] / max(res['steps'], 1))))
+            for mode, per in ours_per.items():
+                ratios.append(('Case 1', mode, f'{label}, {n_el}+{n_el} GE2D',
+                               per / (res['wall'] / max(res['steps'], 1))))
 
     print()
     print_table(rows)
     print()
     print('ratio = (our wall time per step) / (Exudyn wall time per step); > 1: ours slower')
-    for case, label, ratio in ratios:
-        print(f'  {case:8s} vs Exudyn {label:24s} {ratio:8.1f}')
+    for case, mode, label, ratio in ratios:
+        print(f'  {case:8s} ours {mode:18s} vs Exudyn {label:24s} {ratio:8.2f}')
     print()
     print('metric deviations are relative to ours; GE2D = ObjectBeamGeometricallyExact2D '
           '(2-node, linear);')

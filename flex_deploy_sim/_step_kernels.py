@@ -25,7 +25,7 @@ import math
 from numba import njit
 import numpy as np
 
-from flex_deploy_sim._kernels import _exp, _forces_one, _log, _midpoint_nodes, _strains_one
+from flex_deploy_sim._kernels import _exp, _forces_one, _log, _strains_psi
 from flex_deploy_sim._kernels import averaged_tangent, tangent
 
 # The constants of flex_deploy_sim.newton (the loops must behave the same).
@@ -307,25 +307,19 @@ def _evaluate(mc, s0, step, wk, tmp):
             _matvec(R1[p], w3, g3)
             for c in range(3):
                 m_in[p, c] = (g3[c] - H0[p, c]) / dt
-    # Internal forces.
+    # Internal forces; the midpoint rotations (midpoint scheme) serve them and the loads.
+    if not trap and (mc.elastic or mc.has_loads or mc.gg):
+        _mid_rotations(R0, R1, R_ev)
     f_int[:, :] = 0.0
     m_int[:, :] = 0.0
     if mc.elastic:
-        _internal(mc, s0, wk, trap, f_int, m_int)
+        _internal(mc, s0, wk, trap, R_ev, f_int, m_int)
     # Applied loads, at the instant and configuration where the equations hold.
     f_ext[:, :] = 0.0
     m_ext[:, :] = 0.0
     if mc.has_loads or mc.gg:
         if trap:
             R_ev[:, :, :] = R1
-        else:
-            for p in range(P):
-                _tmatmul(R0[p], R1[p], rel)
-                _log(rel, th)
-                for c in range(3):
-                    th[c] *= 0.5
-                _exp(th, rel)
-                _matmul(R0[p], rel, R_ev[p])
         for k in range(mc.load_node.shape[0]):
             s = load_scale[k]
             if s == 0.0:
@@ -424,9 +418,48 @@ def _gather(mc, x, R, xe, Re):
 
 
 @njit(cache=True)
-def _internal(mc, s0, wk, trap, f_int, m_int):
-    """Add the internal node forces and moments of the scheme into ``f_int``, ``m_int``."""
-    x0, R0 = s0[0], s0[1]
+def _psi_rows(R, p_mid, nodes, psi, rel, th):
+    """Write ``psi_i = log(R_mid^T R_i)`` of an element's end nodes into ``psi`` (3, 3).
+
+    The middle node's own row is zero (its relative rotation is the identity).
+    """
+    Rr = R[p_mid]
+    for i in range(3):
+        if i == 1:
+            psi[1, 0] = 0.0
+            psi[1, 1] = 0.0
+            psi[1, 2] = 0.0
+            continue
+        _tmatmul(Rr, R[nodes[i]], rel)
+        _log(rel, th)
+        psi[i, 0] = th[0]
+        psi[i, 1] = th[1]
+        psi[i, 2] = th[2]
+
+
+@njit(cache=True)
+def _mid_rotations(R0, R1, out):
+    """Write each node's rotation halfway along its geodesic, ``R0 exp(log(R0^T R1)/2)``."""
+    rel = np.empty((3, 3))
+    E = np.empty((3, 3))
+    th = np.empty(3)
+    for p in range(R0.shape[0]):
+        _tmatmul(R0[p], R1[p], rel)
+        _log(rel, th)
+        for c in range(3):
+            th[c] *= 0.5
+        _exp(th, E)
+        _matmul(R0[p], E, out[p])
+
+
+@njit(cache=True)
+def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
+    """Add the internal node forces and moments of the scheme into ``f_int``, ``m_int``.
+
+    As ``dynamics.internal_forces`` (trapezoidal) or ``internal_forces_averaged``
+    (midpoint, with the nodes' midpoint rotations ``R_mid``); fills the end strains.
+    """
+    x0 = s0[0]
     G0s, K0s = s0[6], s0[7]
     x1, R1 = wk[2], wk[3]
     Gam1, Kap1 = wk[13], wk[14]
@@ -434,13 +467,10 @@ def _internal(mc, s0, wk, trap, f_int, m_int):
     N = mc.N
     n_gp = N.shape[0]
     xe = np.empty((3, 3))
-    Re = np.empty((3, 3, 3))
-    x0e = np.empty((3, 3))
-    R0e = np.empty((3, 3, 3))
+    xm = np.empty((3, 3))
+    psi = np.empty((3, 3))
     Rg1 = np.empty((n_gp, 3, 3))
     dx1 = np.empty((n_gp, 3))
-    xm = np.empty((3, 3))
-    Rm = np.empty((3, 3, 3))
     Gm = np.empty((n_gp, 3))
     Km = np.empty((n_gp, 3))
     Rgm = np.empty((n_gp, 3, 3))
@@ -449,20 +479,19 @@ def _internal(mc, s0, wk, trap, f_int, m_int):
     Mm = np.empty((n_gp, 3))
     rel = np.empty((3, 3))
     th = np.empty(3)
-    E = np.empty((3, 3))
     f = np.empty((3, 3))
     mom = np.empty((3, 3))
     for e in range(el.shape[0]):
+        nodes = el[e]
+        pm = nodes[1]
         for i in range(3):
-            p = el[e, i]
+            p = nodes[i]
             for a in range(3):
                 xe[i, a] = x1[p, a]
-                x0e[i, a] = x0[p, a]
-                for b in range(3):
-                    Re[i, a, b] = R1[p, a, b]
-                    R0e[i, a, b] = R0[p, a, b]
-        _strains_one(Re, xe, N, mc.dN_ds[e], mc.Gamma0[e], mc.K0[e], Gam1[e], Kap1[e],
-                     Rg1, dx1)
+                xm[i, a] = 0.5 * (x0[p, a] + x1[p, a])
+        _psi_rows(R1, pm, nodes, psi, rel, th)
+        _strains_psi(R1[pm], psi, xe, N, mc.dN_ds[e], mc.Gamma0[e], mc.K0[e], Gam1[e],
+                     Kap1[e], Rg1, dx1)
         if trap:
             for g in range(n_gp):
                 for c in range(3):
@@ -470,15 +499,16 @@ def _internal(mc, s0, wk, trap, f_int, m_int):
                     Mm[g, c] = mc.C_M[e, c] * Kap1[e, g, c]
             _forces_one(Rg1, dx1, Nm, Mm, mc.wj[e], mc.dN_ds[e], N, f, mom)
         else:
-            _midpoint_nodes(x0e, R0e, xe, Re, xm, Rm, rel, th, E)
-            _strains_one(Rm, xm, N, mc.dN_ds[e], mc.Gamma0[e], mc.K0[e], Gm, Km, Rgm, dxm)
+            _psi_rows(R_mid, pm, nodes, psi, rel, th)
+            _strains_psi(R_mid[pm], psi, xm, N, mc.dN_ds[e], mc.Gamma0[e], mc.K0[e], Gm, Km,
+                         Rgm, dxm)
             for g in range(n_gp):
                 for c in range(3):
                     Nm[g, c] = mc.C_N[e, c] * 0.5 * (G0s[e, g, c] + Gam1[e, g, c])
                     Mm[g, c] = mc.C_M[e, c] * 0.5 * (K0s[e, g, c] + Kap1[e, g, c])
             _forces_one(Rgm, dxm, Nm, Mm, mc.wj[e], mc.dN_ds[e], N, f, mom)
         for i in range(3):
-            p = el[e, i]
+            p = nodes[i]
             for c in range(3):
                 f_int[p, c] += f[i, c]
                 m_int[p, c] += mom[i, c]
@@ -486,15 +516,14 @@ def _internal(mc, s0, wk, trap, f_int, m_int):
 
 # -- the reduced tangent -----------------------------------------------------------------------
 @njit(cache=True)
-def _add_block(mc, arm, p, q, B, ab, kl):
+def _add_block(mc, arm, p, q, B, ab, kl, C):
     """Add the physical 6x6 block ``B`` at nodes (p, q) as ``T_p^T B T_q`` into ``ab``.
 
     ``T_p`` maps the master's increments onto node p's: ``dx_p = dx_m - skew(arm_p) dth_m``,
-    ``dth_p = dth_m``; rows carry the residual weights.
+    ``dth_p = dth_m``; rows carry the residual weights. ``C`` (6, 6) is a work array.
     """
     mp = mc.master[p]
     mq = mc.master[q]
-    C = np.empty((6, 6))
     for i in range(6):
         for j in range(6):
             C[i, j] = B[i, j]
@@ -528,10 +557,47 @@ def _add_block(mc, arm, p, q, B, ab, kl):
 
 
 @njit(cache=True)
-def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab):
+def _rotate_kept(mc, R1, kept_Ke, kept_R, Ke):
+    """Write the kept element tangents turned with their elements into ``Ke``.
+
+    The internal forces are objective: turning an element's whole configuration by ``Q``
+    turns its forces by ``Q``, so its tangent becomes ``Qb K Qb^T`` with ``Qb`` = diag(Q,
+    ..., Q) over the six 3-vectors of its dofs. ``Q`` is the turn of the element's middle
+    node since the tangent was taken, ``R_now R_then^T``; the tangent so turned is exact
+    for a rigid motion and off by the strain change otherwise.
+    """
+    el = mc.elements
+    Q = np.empty((3, 3))
+    T = np.empty((3, 3))
+    for e in range(el.shape[0]):
+        Rn = R1[el[e, 1]]
+        Rt = kept_R[e]
+        for i in range(3):
+            for j in range(3):
+                Q[i, j] = Rn[i, 0] * Rt[j, 0] + Rn[i, 1] * Rt[j, 1] + Rn[i, 2] * Rt[j, 2]
+        for bi in range(6):
+            for bj in range(6):
+                r0 = 3 * bi
+                c0 = 3 * bj
+                for i in range(3):
+                    for j in range(3):
+                        T[i, j] = (Q[i, 0] * kept_Ke[e, r0, c0 + j]
+                                   + Q[i, 1] * kept_Ke[e, r0 + 1, c0 + j]
+                                   + Q[i, 2] * kept_Ke[e, r0 + 2, c0 + j])
+                for i in range(3):
+                    for j in range(3):
+                        Ke[e, r0 + i, c0 + j] = (T[i, 0] * Q[j, 0] + T[i, 1] * Q[j, 1]
+                                                 + T[i, 2] * Q[j, 2])
+
+
+@njit(cache=True)
+def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, turned):
     """Assemble the row-weighted reduced tangent at the evaluation ``wk`` into ``ab``.
 
-    As ``Stepper._factorise`` with ``dynamics.physical_tangent`` and ``map_matrix``.
+    As ``Stepper._factorise`` with ``dynamics.physical_tangent`` and ``map_matrix``. The
+    element tangents are differenced afresh (and kept in ``kept_Ke``, ``kept_R`` when
+    ``solver.tangent_reuse`` is on), or, with ``turned``, the kept ones turned with their
+    elements (``_rotate_kept``).
     """
     x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0 = s0
     dt = step[0]
@@ -546,7 +612,11 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab):
         c_K, c_M, c_arm = 0.5, 2.0 / dt ** 2, 0.5
     el = mc.elements
     n_el = el.shape[0]
-    if mc.elastic:
+    if not mc.elastic:
+        Ke[:, :, :] = 0.0
+    elif turned:
+        _rotate_kept(mc, R1, kept_Ke, kept_R, Ke)
+    else:
         _gather(mc, x1, R1, xe1, Re1)
         if trap:
             Ke[:, :, :] = tangent(xe1, Re1, mc.C_N, mc.C_M, mc.N, mc.dN_ds, mc.Gamma0, mc.K0,
@@ -555,8 +625,10 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab):
             _gather(mc, x0, R0, xe0, Re0)
             Ke[:, :, :] = averaged_tangent(xe0, Re0, xe1, Re1, G0s, K0s, mc.C_N, mc.C_M, mc.N,
                                            mc.dN_ds, mc.Gamma0, mc.K0, mc.wj, mc.hx, mc.hth)
-    else:
-        Ke[:, :, :] = 0.0
+        if mc.tangent_reuse > 0:
+            kept_Ke[:, :, :] = Ke
+            for e in range(n_el):
+                kept_R[e, :, :] = R1[el[e, 1]]
     G = np.zeros((3, 3))
     if mc.gg:
         n2 = mc.mean_motion ** 2
@@ -564,7 +636,34 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab):
             for j in range(3):
                 G[i, j] = c_K * n2 * ((1.0 if i == j else 0.0) - 3.0 * e_R[i] * e_R[j])
     B = np.empty((6, 6))
+    C = np.empty((6, 6))
+    MG = np.empty((3, 3))
     for e in range(n_el):
+        if mc.elem_direct[e]:
+            # Every node its own master or hinged with no offset (T = identity on the
+            # master's dofs): scatter the 18 x 18 element matrix directly.
+            red = mc.elem_red[e]
+            for a in range(3):
+                for b in range(3):
+                    m = mc.M_e[e, a, b]
+                    for i in range(3):
+                        for j in range(3):
+                            MG[i, j] = G[i, j] * m
+                        MG[i, i] += c_M * m
+                    for i in range(6):
+                        ri = red[6 * a + i]
+                        if ri < 0:
+                            continue
+                        wi = mc.res_weights[ri]
+                        for j in range(6):
+                            cj = red[6 * b + j]
+                            if cj < 0:
+                                continue
+                            v = Ke[e, 6 * a + i, 6 * b + j]
+                            if i < 3 and j < 3:
+                                v += MG[i, j]
+                            ab[ri, cj - ri + kl] += wi * v
+            continue
         for a in range(3):
             for b in range(3):
                 m = mc.M_e[e, a, b]
@@ -575,7 +674,7 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab):
                     B[i, i] += c_M * m
                     for j in range(3):
                         B[i, j] += G[i, j] * m
-                _add_block(mc, arm, el[e, a], el[e, b], B, ab, kl)
+                _add_block(mc, arm, el[e, a], el[e, b], B, ab, kl, C)
     # Rotational inertia blocks of every node, the hub's mass, the clamp-offset term.
     P = x1.shape[0]
     J = mc.J_nodes
@@ -618,7 +717,8 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab):
                 B[i, i] += c_M * mc.hub_mass
                 for j in range(3):
                     B[i, j] += G[i, j] * mc.hub_mass
-        _add_block(mc, arm, p, p, B, ab, kl)
+        # Rotation-only blocks (and the hub's, a master) map onto the master unchanged.
+        _add_block(mc, arm, mc.master[p], mc.master[p], B, ab, kl, C)
     for p in range(P):
         m = mc.master[p]
         if m == p:
@@ -631,7 +731,7 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab):
         for i in range(3):
             for j in range(3):
                 B[3 + i, 3 + j] = c_arm * T2[i, j]
-        _add_block(mc, arm, m, m, B, ab, kl)
+        _add_block(mc, arm, m, m, B, ab, kl, C)
 
 
 # -- the slave maps at the step's end ---------------------------------------------------------
@@ -790,11 +890,11 @@ def _predict(mc, s0, dt, zx, zR):
 
 
 @njit(cache=True)
-def _factor_at(mc, s0, step, wk, buf, factor):
+def _factor_at(mc, s0, step, wk, buf, factor, turned):
     """Assemble and factorise the tangent at ``wk`` into ``factor``; False if singular."""
     Ke, xe0, Re0, xe1, Re1 = buf
-    ab, mult, piv = factor
-    _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab)
+    ab, mult, piv, kept_Ke, kept_R = factor
+    _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, turned)
     return band_factor(ab, ab.shape[0], mc.kl, mult, piv)
 
 
@@ -804,7 +904,7 @@ def _solve_into(mc, factor, ok, r, dz):
     if not ok:
         dz[:] = np.nan
         return
-    ab, mult, piv = factor
+    ab, mult, piv = factor[0], factor[1], factor[2]
     band_solve(ab, ab.shape[0], mc.kl, mult, piv, r, dz)
     for i in range(dz.shape[0]):
         dz[i] = -dz[i]
@@ -888,7 +988,8 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
     if mc.tangent_reuse > 0:
         own = kept
     else:
-        own = (np.empty((n, 3 * mc.kl + 1)), np.empty((n, mc.kl)), np.empty(n, np.int64))
+        own = (np.empty((n, 3 * mc.kl + 1)), np.empty((n, mc.kl)), np.empty(n, np.int64),
+               np.empty((0, 18, 18)), np.empty((0, 3, 3)))
     dz = np.empty(n)
     iw = mc.inc_weights
     _predict(mc, s0, dt, wk[0], wk[1])
@@ -896,6 +997,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
     n_fresh = 0
     have_kept = use_kept
     kept_ok = True
+    refresh = use_kept
     n_hist = 0
     ratio_last = 0.0
     for it in range(mc.max_iterations + 1):
@@ -916,9 +1018,14 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
         fresh = True
         if have_kept:
             fresh = False
+            if refresh:
+                # The kept element tangents turned with the elements, the rest of the
+                # tangent (inertia, loads, clamp terms) exact here: refactorised once a step.
+                kept_ok = _factor_at(mc, s0, step, wk, buf, own, True)
+                refresh = False
             _solve_into(mc, own, kept_ok, wk[15], dz)
         else:
-            ok = _factor_at(mc, s0, step, wk, buf, own)
+            ok = _factor_at(mc, s0, step, wk, buf, own, False)
             n_fresh += 1
             if mc.tangent_reuse > 0:
                 have_kept = True
@@ -929,7 +1036,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
             _apply(mc, wk[0], wk[1], dz, wn[0], wn[1])
             _evaluate(mc, s0, step, wn, tmp)
         if not fresh and not (good and wn[16][0] <= CONTRACTION * rn):
-            ok = _factor_at(mc, s0, step, wk, buf, own)
+            ok = _factor_at(mc, s0, step, wk, buf, own, False)
             n_fresh += 1
             kept_ok = ok
             _solve_into(mc, own, ok, wk[15], dz)

@@ -240,6 +240,22 @@ def averaged_tangent(model, strains0, x0, R0, x1, R1):
         ref.K0, wj, beam.FD_STEP_TRANSLATION * ref.length, beam.FD_STEP_ROTATION)
 
 
+def turn_element_tangents(model, K_e, R_then, R):
+    """Return element tangents ``K_e`` (n_el, 18, 18) turned with their elements.
+
+    The internal forces are objective: turning an element's whole configuration by ``Q``
+    turns its forces by ``Q``, so its tangent becomes ``Qb K Qb^T``, ``Qb`` = diag(Q, ..., Q)
+    over the six 3-vectors of its dofs. ``Q = R_mid R_then^T`` is the turn of each
+    element's middle node since ``R_then`` (n_el, 3, 3); ``R`` (P, 3, 3) are the node
+    rotations now. Exact for a rigid motion of the element, off by its strain change
+    otherwise: the kept tangent of ``solver.tangent_reuse``.
+    """
+    Q = R[model.elements[:, 1]] @ np.swapaxes(R_then, 1, 2)
+    n_el = K_e.shape[0]
+    Kb = K_e.reshape(n_el, 6, 3, 6, 3)
+    return np.einsum('eij,eajbk,elk->eaibl', Q, Kb, Q).reshape(n_el, 18, 18)
+
+
 def averaged_tangent_numpy(model, strains0, x0, R0, x1, R1):
     """Return ``averaged_tangent`` by batched numpy differences (the reference version)."""
     el = model.elements

@@ -119,7 +119,7 @@ CompiledModel = namedtuple('CompiledModel', [
     'increment_tol', 'increment_test', 'max_iterations', 'predictor', 'tangent_reuse',
     'hub_fixed', 'hub_prescribed', 'kl', 'rigid', 'd_static', 'Q_static', 'hinge_root',
     'hinge_axis', 'hinge_offset', 'bar_start', 'bar_count', 'bar_lengths', 'dcm_first',
-    'root_point', 'hub_R0', 'hub_axis', 'deploy_axis'])
+    'root_point', 'hub_R0', 'hub_axis', 'deploy_axis', 'elem_red', 'elem_direct'])
 
 # The texts of the compiled step's reason codes (``_step_kernels``), as ``newton`` words them.
 FAST_REASONS = ('residual below tolerance', 'residual at the round-off floor',
@@ -257,7 +257,17 @@ class Stepper:
             dcm_first=c(model.bar_dcm_first, dtype=float),
             root_point=c(model.bar_root_point, dtype=float),
             hub_R0=c(model.R0[0], dtype=float), hub_axis=c(model.hub_axis_B, dtype=float),
-            deploy_axis=c(model.deploy_axis_B, dtype=float))
+            deploy_axis=c(model.deploy_axis_B, dtype=float),
+            elem_red=c(index[model.master[model.elements]].reshape(n_el, 18), dtype=np.int64),
+            elem_direct=c(self._direct_elements(), dtype=bool))
+
+    def _direct_elements(self):
+        """Per element: True when the map T is the identity on its nodes' masters."""
+        model = self.model
+        if model.rigid:
+            return np.zeros(model.elements.shape[0], dtype=bool)
+        no_arm = np.all(model.d_static == 0.0, axis=1)
+        return np.all(no_arm[model.elements], axis=1)
 
     def reset(self):
         """Forget the kept tangent (``tangent_reuse``); call when the run restarts."""
@@ -267,8 +277,10 @@ class Stepper:
         self.n_factorisations = 0
         if self.compiled:
             n, kl = self.model.n_free, self._mc.kl
+            n_el = self._mc.elements.shape[0]
             self._kept = (np.zeros((n, 3 * kl + 1)), np.zeros((n, kl)),
-                          np.zeros(n, dtype=np.int64))
+                          np.zeros(n, dtype=np.int64), np.zeros((n_el, 18, 18)),
+                          np.zeros((n_el, 3, 3)))
 
     # -- master rates from master configuration -------------------------------------------
     def _master_rates(self, s0, x1, R1, dt, inputs, t1):
@@ -349,11 +361,20 @@ class Stepper:
         return Evaluation(r=r, scale=float(scale), data=data)
 
     def _solve(self, s0, z, ev, dt):
-        """Solve with the kept tangent when ``tangent_reuse`` allows; return ``(dz, fresh)``."""
+        """Solve with the kept tangent when ``tangent_reuse`` allows; return ``(dz, fresh)``.
+
+        The kept tangent is rebuilt once a step (at the step's first solve) from the kept
+        element tangents turned with their elements (``dynamics.turn_element_tangents``) and
+        the inertia, load and clamp terms of the current iterate.
+        """
         reuse = self.settings.tangent_reuse
         if (reuse and self._factor is not None and self._factor_dt == dt
                 and self._factor_age <= reuse):
+            if self._refresh:
+                self._factor = self._factorise(s0, ev, dt, turned=True)
+                self._refresh = False
             return -self._factor(ev.r), False
+        self._refresh = False
         return self._solve_fresh(s0, z, ev, dt), True
 
     def _solve_fresh(self, s0, z, ev, dt):
@@ -364,8 +385,12 @@ class Stepper:
             self._factor, self._factor_dt, self._factor_age = factor, dt, 0
         return -factor(ev.r)
 
-    def _factorise(self, s0, ev, dt):
-        """Build and factorise the reduced tangent of the step equations at ``ev``."""
+    def _factorise(self, s0, ev, dt, turned=False):
+        """Build and factorise the reduced tangent of the step equations at ``ev``.
+
+        The element tangents are differenced afresh (and kept when ``tangent_reuse`` is on),
+        or with ``turned`` the kept ones are turned with their elements.
+        """
         model = self.model
         d = ev.data
         if self.scheme == 'trapezoidal':
@@ -381,16 +406,25 @@ class Stepper:
         J = model.J_nodes
         JW = np.einsum('pij,pj->pi', J, W1)
         Rt = np.swapaxes(R1, 1, 2)
+        el = model.elements
+        K_e = None
+        if model.rigid or not el.size:
+            pass
+        elif turned:
+            K_e = dyn.turn_element_tangents(model, self._kept_K_e, self._kept_R, d['R'])
+        else:
+            if self.scheme == 'trapezoidal':
+                K_e = beam.tangent(model.ref, d['x'][el], d['R'][el])
+            else:
+                K_e = dyn.averaged_tangent(model, s0.strains, s0.x, s0.R, d['x'], d['R'])
+            if self.settings.tangent_reuse:
+                self._kept_K_e, self._kept_R = K_e, d['R'][el[:, 1]]
         if self.scheme == 'trapezoidal':
-            K_e = None
             # d/dth [R (J A + W x J W)], with dA = 4/dt^2 dTheta, dW = 2/dt dTheta,
             # dTheta ~ R^T dth (right perturbation).
             gyro = skew(W1) @ J - skew(JW)
             rot = (-skew(d['m_in']) + R1 @ (c_M * J + (2.0 / dt) * gyro) @ Rt)
         else:
-            K_e = None
-            if not model.rigid and model.elements.size:
-                K_e = dyn.averaged_tangent(model, s0.strains, s0.x, s0.R, d['x'], d['R'])
             # d/dth [(R J W)_n+1 / dt] with dW = 2/dt dTheta.
             rot = (-skew(dyn.spatial_angular_momentum(model, R1, W1)) / dt
                    + R1 @ (c_M * J) @ Rt)
@@ -478,6 +512,7 @@ class Stepper:
         if self.compiled:
             return self._try_compiled(s0, dt, inputs)
         st = self.settings
+        self._refresh = True
         res = newton_solve(
             evaluate=lambda z: self._evaluate(s0, z, dt, inputs),
             solve=lambda z, ev: self._solve(s0, z, ev, dt),

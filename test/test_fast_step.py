@@ -147,3 +147,24 @@ def test_half_bandwidth_covers_the_reduced_tangent(monkeypatch):
     i, j = np.nonzero(K)
     assert np.abs(i - j).max() <= kl
     assert kl < 0.2 * K.shape[0]                 # and it is a narrow band
+
+
+def test_turned_element_tangents_are_exact_for_a_rigid_turn():
+    """Objectivity: K at a turned configuration = Qb K Qb^T (1e-7 relative, the FD error)."""
+    sim = Simulation('case1_2bar_L1_iratio5')
+    model = sim.model
+    for _ in range(3):
+        sim.advance()
+    el = model.elements
+    x, R = np.array(sim.state.x), np.array(sim.state.R)
+    rng = np.random.default_rng(3)
+    x += 1e-3 * rng.standard_normal(x.shape)        # strained, so K has geometric terms
+    from flex_deploy_sim import beam, dynamics
+    from flex_deploy_sim.rotations import exp_so3
+    K = beam.tangent(model.ref, x[el], R[el])
+    Q = exp_so3(np.array([0.4, -1.3, 2.2]))
+    x_t = x @ Q.T + np.array([1.0, -2.0, 0.5])
+    R_t = Q @ R
+    K_t = beam.tangent(model.ref, x_t[el], R_t[el])
+    turned = dynamics.turn_element_tangents(model, K, R[el[:, 1]], R_t)
+    assert np.abs(turned - K_t).max() <= 1e-7 * np.abs(K_t).max()

@@ -3,8 +3,8 @@
 The package is built into a temporary workspace (the helpers of ``test_package.py``), the
 executable is found through the ament index (``<prefix>/lib/flex_deploy_sim/sim_node``) and
 started with ``--ros-args``; a subscriber in this process, on the same private domain, waits
-for ``/clock`` and ``~/joint_states`` with a timeout that allows for discovery. SIGINT must
-end it with exit code 0.
+for ``/clock`` and ``~/joint_states`` with a timeout that allows for discovery and for the
+first-start compilation of the kernels. SIGINT must end it with exit code 0.
 """
 
 import os
@@ -22,7 +22,9 @@ from sensor_msgs.msg import JointState
 from test_package import _ros2_run_resolve, _run_env, colcon_build, PKG
 
 DOMAIN_ID = 10 + 47 + os.getpid() % 40       # 57..96: apart from test_node.py's 13..52
-DISCOVERY_TIMEOUT = 60.0                     # >= 20 s: discovery across processes
+# Discovery across processes takes up to 20 s; and the first start of a freshly installed copy
+# compiles the numba kernels into its own cache (52 s on the project's machine, README).
+DISCOVERY_TIMEOUT = 300.0
 
 
 @pytest.fixture(scope='module')
