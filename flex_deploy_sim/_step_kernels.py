@@ -82,6 +82,14 @@ def _tmatmul(A, B, out):
 
 
 @njit(cache=True)
+def _matmul_t(A, B, out):
+    """Write ``A B^T`` into ``out`` (3, 3)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[j, 0] + A[i, 1] * B[j, 1] + A[i, 2] * B[j, 2]
+
+
+@njit(cache=True)
 def _skew(a, out):
     """Write ``skew(a)`` into ``out`` (3, 3)."""
     out[0, 0] = 0.0
@@ -557,37 +565,67 @@ def _add_block(mc, arm, p, q, B, ab, kl, C):
 
 
 @njit(cache=True)
-def _rotate_kept(mc, R1, kept_Ke, kept_R, Ke):
+def _element_turns(mc, R0, R1, trap, R_end, R_mid):
+    """Write each element's middle-node rotation at the end and at the step's midpoint.
+
+    The midpoint scheme's forces act through the midpoint geometry, so the rows of its
+    tangent turn with ``R_mid``, its columns with ``R_end``; for the trapezoidal rule both
+    are the end rotation.
+    """
+    el = mc.elements
+    rel = np.empty((3, 3))
+    E = np.empty((3, 3))
+    th = np.empty(3)
+    for e in range(el.shape[0]):
+        p = el[e, 1]
+        R_end[e, :, :] = R1[p]
+        if trap:
+            R_mid[e, :, :] = R1[p]
+        else:
+            _tmatmul(R0[p], R1[p], rel)
+            _log(rel, th)
+            for c in range(3):
+                th[c] *= 0.5
+            _exp(th, E)
+            _matmul(R0[p], E, R_mid[e])
+
+
+@njit(cache=True)
+def _rotate_kept(mc, R0, R1, trap, kept_Ke, kept_R, Ke):
     """Write the kept element tangents turned with their elements into ``Ke``.
 
     The internal forces are objective: turning an element's whole configuration by ``Q``
     turns its forces by ``Q``, so its tangent becomes ``Qb K Qb^T`` with ``Qb`` = diag(Q,
-    ..., Q) over the six 3-vectors of its dofs. ``Q`` is the turn of the element's middle
-    node since the tangent was taken, ``R_now R_then^T``; the tangent so turned is exact
-    for a rigid motion and off by the strain change otherwise.
+    ..., Q) over the six 3-vectors of its dofs. Rows turn with the geometry the forces act
+    through, ``Q_row = R_mid,now R_mid,then^T``, columns with the end state's, ``Q_col =
+    R_end,now R_end,then^T`` (``_element_turns``; ``kept_R[0]``, ``kept_R[1]`` hold the
+    kept ``R_end``, ``R_mid``): exact for a rigid motion, and it follows the change of the
+    turn within a step as the elements' rates change. Off by the strain change.
     """
     el = mc.elements
-    Q = np.empty((3, 3))
+    n_el = el.shape[0]
+    R_end = np.empty((n_el, 3, 3))
+    R_mid = np.empty((n_el, 3, 3))
+    _element_turns(mc, R0, R1, trap, R_end, R_mid)
+    Qr = np.empty((3, 3))
+    Qc = np.empty((3, 3))
     T = np.empty((3, 3))
-    for e in range(el.shape[0]):
-        Rn = R1[el[e, 1]]
-        Rt = kept_R[e]
-        for i in range(3):
-            for j in range(3):
-                Q[i, j] = Rn[i, 0] * Rt[j, 0] + Rn[i, 1] * Rt[j, 1] + Rn[i, 2] * Rt[j, 2]
+    for e in range(n_el):
+        _matmul_t(R_mid[e], kept_R[1, e], Qr)
+        _matmul_t(R_end[e], kept_R[0, e], Qc)
         for bi in range(6):
             for bj in range(6):
                 r0 = 3 * bi
                 c0 = 3 * bj
                 for i in range(3):
                     for j in range(3):
-                        T[i, j] = (Q[i, 0] * kept_Ke[e, r0, c0 + j]
-                                   + Q[i, 1] * kept_Ke[e, r0 + 1, c0 + j]
-                                   + Q[i, 2] * kept_Ke[e, r0 + 2, c0 + j])
+                        T[i, j] = (Qr[i, 0] * kept_Ke[e, r0, c0 + j]
+                                   + Qr[i, 1] * kept_Ke[e, r0 + 1, c0 + j]
+                                   + Qr[i, 2] * kept_Ke[e, r0 + 2, c0 + j])
                 for i in range(3):
                     for j in range(3):
-                        Ke[e, r0 + i, c0 + j] = (T[i, 0] * Q[j, 0] + T[i, 1] * Q[j, 1]
-                                                 + T[i, 2] * Q[j, 2])
+                        Ke[e, r0 + i, c0 + j] = (T[i, 0] * Qc[j, 0] + T[i, 1] * Qc[j, 1]
+                                                 + T[i, 2] * Qc[j, 2])
 
 
 @njit(cache=True)
@@ -615,7 +653,7 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
     if not mc.elastic:
         Ke[:, :, :] = 0.0
     elif turned:
-        _rotate_kept(mc, R1, kept_Ke, kept_R, Ke)
+        _rotate_kept(mc, R0, R1, trap, kept_Ke, kept_R, Ke)
     else:
         _gather(mc, x1, R1, xe1, Re1)
         if trap:
@@ -627,8 +665,7 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
                                            mc.dN_ds, mc.Gamma0, mc.K0, mc.wj, mc.hx, mc.hth)
         if mc.tangent_reuse > 0:
             kept_Ke[:, :, :] = Ke
-            for e in range(n_el):
-                kept_R[e, :, :] = R1[el[e, 1]]
+            _element_turns(mc, R0, R1, trap, kept_R[0], kept_R[1])
     G = np.zeros((3, 3))
     if mc.gg:
         n2 = mc.mean_motion ** 2
@@ -869,7 +906,10 @@ def _distance(mc, x0, R0, zx, zR):
 
 @njit(cache=True)
 def _predict(mc, s0, dt, zx, zR):
-    """Write the predictor into ``zx``, ``zR`` (``Stepper._predict``)."""
+    """Write the predictor into ``zx``, ``zR`` (``Stepper._predict``).
+
+    ``mc.predictor``: 0 constant, 1 the report's, 2 second order.
+    """
     x0, R0, v0, W0, a0, A0 = s0[0], s0[1], s0[2], s0[3], s0[4], s0[5]
     P = x0.shape[0]
     if mc.predictor == 0:
@@ -878,10 +918,11 @@ def _predict(mc, s0, dt, zx, zR):
         return
     phi = np.empty(3)
     E = np.empty((3, 3))
+    h = (0.25 if mc.predictor == 1 else 0.5) * dt ** 2
     for p in range(P):
         for c in range(3):
-            zx[p, c] = x0[p, c] + dt * v0[p, c] + 0.25 * dt ** 2 * a0[p, c]
-            phi[c] = dt * W0[p, c] + 0.25 * dt ** 2 * A0[p, c]
+            zx[p, c] = x0[p, c] + dt * v0[p, c] + h * a0[p, c]
+            phi[c] = dt * W0[p, c] + h * A0[p, c]
         _exp(phi, E)
         _matmul(R0[p], E, zR[p])
     if mc.hub_fixed:
@@ -989,7 +1030,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
         own = kept
     else:
         own = (np.empty((n, 3 * mc.kl + 1)), np.empty((n, mc.kl)), np.empty(n, np.int64),
-               np.empty((0, 18, 18)), np.empty((0, 3, 3)))
+               np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)))
     dz = np.empty(n)
     iw = mc.inc_weights
     _predict(mc, s0, dt, wk[0], wk[1])

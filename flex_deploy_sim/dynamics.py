@@ -240,20 +240,23 @@ def averaged_tangent(model, strains0, x0, R0, x1, R1):
         ref.K0, wj, beam.FD_STEP_TRANSLATION * ref.length, beam.FD_STEP_ROTATION)
 
 
-def turn_element_tangents(model, K_e, R_then, R):
+def turn_element_tangents(K_e, R_end_then, R_mid_then, R_end, R_mid):
     """Return element tangents ``K_e`` (n_el, 18, 18) turned with their elements.
 
     The internal forces are objective: turning an element's whole configuration by ``Q``
     turns its forces by ``Q``, so its tangent becomes ``Qb K Qb^T``, ``Qb`` = diag(Q, ..., Q)
-    over the six 3-vectors of its dofs. ``Q = R_mid R_then^T`` is the turn of each
-    element's middle node since ``R_then`` (n_el, 3, 3); ``R`` (P, 3, 3) are the node
-    rotations now. Exact for a rigid motion of the element, off by its strain change
-    otherwise: the kept tangent of ``solver.tangent_reuse``.
+    over the six 3-vectors of its dofs. The rows turn with the geometry the forces act
+    through, ``Q_row = R_mid R_mid_then^T``, the columns with the end state's, ``Q_col =
+    R_end R_end_then^T`` (each (n_el, 3, 3): the elements' middle-node rotations at the
+    step's midpoint and end; the same for the trapezoidal rule). Exact for a rigid motion,
+    and it follows the change of the turn within a step as the elements' rates change; off
+    by the strain change: the kept tangent of ``solver.tangent_reuse``.
     """
-    Q = R[model.elements[:, 1]] @ np.swapaxes(R_then, 1, 2)
+    Qr = R_mid @ np.swapaxes(R_mid_then, 1, 2)
+    Qc = R_end @ np.swapaxes(R_end_then, 1, 2)
     n_el = K_e.shape[0]
     Kb = K_e.reshape(n_el, 6, 3, 6, 3)
-    return np.einsum('eij,eajbk,elk->eaibl', Q, Kb, Q).reshape(n_el, 18, 18)
+    return np.einsum('eij,eajbk,elk->eaibl', Qr, Kb, Qc).reshape(n_el, 18, 18)
 
 
 def averaged_tangent_numpy(model, strains0, x0, R0, x1, R1):

@@ -162,6 +162,9 @@ class Stepper:
         self.model = model
         self.settings = settings
         self.scheme = settings.scheme
+        self.predictor = settings.predictor
+        if self.predictor == 'auto':
+            self.predictor = 'report' if self.scheme == 'trapezoidal' else 'second_order'
         masters = model.is_master.copy()
         self.rot_free = masters.copy()
         if model.hub_rotation_prescribed:
@@ -243,7 +246,7 @@ class Stepper:
             residual_tol=float(st.residual_tol), increment_tol=float(st.increment_tol),
             increment_test=st.convergence == 'increment',
             max_iterations=int(st.max_iterations),
-            predictor=0 if st.predictor == 'constant' else 1,
+            predictor=('constant', 'report', 'second_order').index(self.predictor),
             tangent_reuse=int(st.tangent_reuse), hub_fixed=bool(model.hub_translation_fixed),
             hub_prescribed=bool(model.hub_rotation_prescribed), kl=int(kl),
             rigid=bool(model.rigid), d_static=c(model.d_static, dtype=float),
@@ -280,7 +283,7 @@ class Stepper:
             n_el = self._mc.elements.shape[0]
             self._kept = (np.zeros((n, 3 * kl + 1)), np.zeros((n, kl)),
                           np.zeros(n, dtype=np.int64), np.zeros((n_el, 18, 18)),
-                          np.zeros((n_el, 3, 3)))
+                          np.zeros((2, n_el, 3, 3)))
 
     # -- master rates from master configuration -------------------------------------------
     def _master_rates(self, s0, x1, R1, dt, inputs, t1):
@@ -411,14 +414,16 @@ class Stepper:
         if model.rigid or not el.size:
             pass
         elif turned:
-            K_e = dyn.turn_element_tangents(model, self._kept_K_e, self._kept_R, d['R'])
+            K_e = dyn.turn_element_tangents(self._kept_K_e, *self._kept_R,
+                                            *self._element_turns(s0, d['R']))
         else:
             if self.scheme == 'trapezoidal':
                 K_e = beam.tangent(model.ref, d['x'][el], d['R'][el])
             else:
                 K_e = dyn.averaged_tangent(model, s0.strains, s0.x, s0.R, d['x'], d['R'])
             if self.settings.tangent_reuse:
-                self._kept_K_e, self._kept_R = K_e, d['R'][el[:, 1]]
+                self._kept_K_e = K_e
+                self._kept_R = self._element_turns(s0, d['R'])
         if self.scheme == 'trapezoidal':
             # d/dth [R (J A + W x J W)], with dA = 4/dt^2 dTheta, dW = 2/dt dTheta,
             # dTheta ~ R^T dth (right perturbation).
@@ -440,6 +445,17 @@ class Stepper:
             K_red = K_red.multiply(w[:, None]).tocsc()
         return _solve_dense_or_sparse(K_red)
 
+    def _element_turns(self, s0, R1):
+        """Return each element's middle-node rotation at the end and at the midpoint.
+
+        (``dynamics.turn_element_tangents``; for the trapezoidal rule both are the end's.)
+        """
+        p = self.model.elements[:, 1]
+        R_end = R1[p]
+        if self.scheme == 'trapezoidal':
+            return R_end, R_end
+        return R_end, dyn.mid_rotation(s0.R[p], R_end)
+
     def _apply(self, z, dz):
         model = self.model
         full = np.zeros(model.n_nodes * 6)
@@ -451,10 +467,11 @@ class Stepper:
         return (x, R)
 
     def _predict(self, s0, dt):
-        if self.settings.predictor == 'constant':
+        if self.predictor == 'constant':
             return (s0.x.copy(), s0.R.copy())
-        x = s0.x + dt * s0.v + 0.25 * dt ** 2 * s0.a
-        R = s0.R @ exp_so3(dt * s0.W + 0.25 * dt ** 2 * s0.A)
+        c = 0.25 if self.predictor == 'report' else 0.5
+        x = s0.x + dt * s0.v + c * dt ** 2 * s0.a
+        R = s0.R @ exp_so3(dt * s0.W + c * dt ** 2 * s0.A)
         if self.model.hub_translation_fixed:
             x[0] = s0.x[0]
         return (x, R)

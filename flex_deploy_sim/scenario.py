@@ -40,7 +40,7 @@ INITIAL_DIRECTIONS = ('along_track', 'radial')
 INITIAL_RATES = ('lvlh', 'inertial')
 SCHEMES = ('trapezoidal', 'midpoint')
 CONVERGENCE_TESTS = ('residual', 'increment')
-PREDICTORS = ('report', 'constant')
+PREDICTORS = ('auto', 'report', 'second_order', 'constant')
 
 NODES_PER_ELEMENT_ADDED = 2
 """Each 3-node element adds two nodes to a bar: a bar of n elements has 2 n + 1 nodes."""
@@ -664,7 +664,7 @@ def _solver(data, source):
         increment_tol=f.float('increment_tol', 0.01, gt=0.0),
         max_iterations=f.int('max_iterations', 25, ge=1),
         max_step_cuts=f.int('max_step_cuts', 4, ge=0),
-        predictor=f.enum('predictor', PREDICTORS, 'report'),
+        predictor=f.enum('predictor', PREDICTORS, 'auto'),
         rotary_inertia=f.bool('rotary_inertia', True),
         tangent_reuse=f.int('tangent_reuse', 0, ge=0))
 

@@ -31,6 +31,7 @@ CASES = [
     ('part1_hub_beam', {}, 8),
     ('flying_spaghetti', {}, 8),
     ('flying_spaghetti', {'solver.predictor': 'constant'}, 4),
+    ('spinup_kane', {'solver.predictor': 'report'}, 4),
 ]
 
 
@@ -166,5 +167,6 @@ def test_turned_element_tangents_are_exact_for_a_rigid_turn():
     x_t = x @ Q.T + np.array([1.0, -2.0, 0.5])
     R_t = Q @ R
     K_t = beam.tangent(model.ref, x_t[el], R_t[el])
-    turned = dynamics.turn_element_tangents(model, K, R[el[:, 1]], R_t)
+    R_then, R_now = R[el[:, 1]], R_t[el[:, 1]]
+    turned = dynamics.turn_element_tangents(K, R_then, R_then, R_now, R_now)
     assert np.abs(turned - K_t).max() <= 1e-7 * np.abs(K_t).max()

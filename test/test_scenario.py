@@ -214,7 +214,7 @@ def test_defaults_are_filled():
     assert (solver.scheme, solver.dt, solver.convergence) == ('midpoint', 0.1, 'residual')
     assert (solver.residual_tol, solver.increment_tol) == (1e-8, 0.01)
     assert (solver.max_iterations, solver.max_step_cuts) == (25, 4)
-    assert solver.predictor == 'report' and solver.rotary_inertia is True
+    assert solver.predictor == 'auto' and solver.rotary_inertia is True
     assert s.hub.translation_fixed and s.hub.rotation_mode == 'free'
     assert s.hub.rotation_schedule is None
     held = _with({'bars[1].connection.initial_angle': 0.5},

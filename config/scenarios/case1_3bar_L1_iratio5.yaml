@@ -104,5 +104,5 @@ solver:
   increment_tol: 0.01          # the report's Lambda
   max_iterations: 25
   max_step_cuts: 4
-  predictor: report            # eqs. 3.15 to 3.16
+  predictor: auto              # eqs. 3.15-3.16 (trapezoidal), second order (midpoint)
   rotary_inertia: true
