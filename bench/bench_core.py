@@ -7,7 +7,10 @@
    time per step, per simulated second, Newton iterations and factorisations per step.
 2. Cost per step against the number of elements (a free straight beam, 8 to 1000
    elements): the time of a few steps of a moving beam, and the fitted log-log slope, which
-   must be about 1 (sparse LU on the banded tangent, vectorised element kernels).
+   must be about 1 (band LU of the banded tangent, element loops).
+3. The compiled step against the Python path, in the same run (a ratio).
+
+Only the solver is timed (``Simulation.advance``), never the observations.
 
 Timings are wall-clock on a shared machine: compare ratios within one run, not across runs.
 """
@@ -19,22 +22,31 @@ import time
 
 import numpy as np
 
+from flex_deploy_sim.integrators import Stepper
 from flex_deploy_sim.simulation import Simulation
 
 
-def timed_run(name, overrides, until=None):
-    """Run a scenario; return (wall seconds, steps, mean Newton iterations, factorisations)."""
+def timed_run(name, overrides, until=None, compiled=None):
+    """Run a scenario's steps; return (wall s, steps, Newton it/step, factorisations, sim).
+
+    Only the solver is timed (``Simulation.advance``), not the observations. ``compiled``:
+    None for the default (the compiled step when numba is installed), False for the Python
+    path (``Stepper(compiled=False)``).
+    """
     sim = Simulation(name, overrides)
-    iterations = []
-
-    def on_sample(obs):
-        iterations.append(obs.newton_iterations)
-
+    if compiled is False:
+        sim.stepper = Stepper(sim.model, sim.scenario.solver, compiled=False)
+    sim.advance()                        # load or compile the kernels, untimed
+    sim.reset()
+    end = sim.scenario.duration if until is None else until
+    its = 0
     t0 = time.perf_counter()
-    sim.run(on_sample, until=until)
+    while sim.state.t < end - 1e-9 * sim.dt:
+        sim.advance()
+        its += sim.last_report.iterations
     wall = time.perf_counter() - t0
     steps = sim.state.step_index
-    return wall, steps, float(np.mean(iterations[1:])), sim.stepper.n_factorisations, sim
+    return wall, steps, its / steps, sim.stepper.n_factorisations, sim
 
 
 def scaling(n_elements, n_steps):
@@ -44,10 +56,10 @@ def scaling(n_elements, n_steps):
                  f'bars[0].length={L}']
     sim = Simulation('flying_spaghetti', overrides)
     for _ in range(3):                       # get it moving (load on), untimed
-        sim.step()
+        sim.advance()
     t0 = time.perf_counter()
     for _ in range(n_steps):
-        sim.step()
+        sim.advance()
     return (time.perf_counter() - t0) / n_steps, sim.model.n_free
 
 
@@ -62,8 +74,12 @@ def main(argv=None):
     case_end = 20.0 if args.quick else 200.0
     cases = [
         ('spin-up (Kane), 8 el, dt 0.01, midpoint', 'spinup_kane', [], spin_end),
+        ('  the same, tangent_reuse 20', 'spinup_kane', ['solver.tangent_reuse=20'],
+         spin_end),
         ('Case 1 two bars, 4 el/bar, dt 0.1, midpoint', 'case1_2bar_L1_iratio5', [],
          case_end),
+        ('  the same, tangent_reuse 20', 'case1_2bar_L1_iratio5',
+         ['solver.tangent_reuse=20'], case_end),
         ('Case 1 two bars, 4 el/bar, dt 0.1, trapezoidal', 'case1_2bar_L1_iratio5',
          ['solver.scheme=trapezoidal'], case_end),
         ('Case 1 two bars, rigid, dt 0.1', 'case1_2bar_L1_iratio5', ['model=rigid'],
@@ -73,8 +89,16 @@ def main(argv=None):
           f'{"s per sim s":>11s} {"Newton it/step":>14s} {"LU/step":>8s}')
     for label, name, ov, end in cases:
         wall, steps, its, nfac, sim = timed_run(name, ov, until=end)
-        print(f'{label:50s} {sim.model.n_free:8d} {steps:6d} {1e3 * wall / steps:8.2f} '
+        print(f'{label:50s} {sim.model.n_free:8d} {steps:6d} {1e3 * wall / steps:8.3f} '
               f'{wall / end:11.4f} {its:14.2f} {nfac / steps:8.2f}')
+
+    print('\ncompiled step against the Python path (same run, full Newton):')
+    for label, name, end in (('spin-up', 'spinup_kane', min(spin_end, 2.0)),
+                             ('Case 1', 'case1_2bar_L1_iratio5', min(case_end, 20.0))):
+        fast = timed_run(name, [], until=end)
+        slow = timed_run(name, [], until=end, compiled=False)
+        print(f'  {label:8s} compiled {1e3 * fast[0] / fast[1]:7.3f} ms/step, Python '
+              f'{1e3 * slow[0] / slow[1]:7.3f} ms/step: {slow[0] / fast[0]:5.1f}x')
 
     sizes = [8, 32, 128, 512] if args.quick else [8, 16, 32, 64, 128, 256, 512, 1000]
     print(f'\n{"elements":>8s} {"unknowns":>8s} {"ms/step":>9s}')

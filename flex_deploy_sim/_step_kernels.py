@@ -971,8 +971,18 @@ def _turn(mc, R0, R1):
 
 
 @njit(cache=True)
+def _result(mc, code, its, n_fresh, wk, R0):
+    """Return ``newton_step``'s result: the node vectors of ``wk`` packed in one array."""
+    P = wk[2].shape[0]
+    out = np.empty((8, P, 3))
+    for k, src in enumerate((wk[2], wk[4], wk[5], wk[6], wk[7], wk[9], wk[10], wk[12])):
+        out[k, :, :] = src
+    return code, its, n_fresh, _turn(mc, R0, wk[3]), out, wk[3], wk[13], wk[14]
+
+
+@njit(cache=True)
 def newton_step(mc, s0, step, kept, use_kept, hist):
-    """Run the Newton iteration of one step; return ``(code, its, n_fresh, work, turn)``.
+    """Run the Newton iteration of one step; return ``(code, its, n_fresh, turn, ...)``.
 
     ``s0`` = ``(x, R, v, W, a, A, Gamma, K)`` of the start (``Gamma``, ``K`` the element
     strains, zeros for the rigid model); ``step`` = ``(dt, t_eval, th, th_d, th_dd,
@@ -985,10 +995,11 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
     ``use_kept`` (``solver.tangent_reuse``), and overwritten by every fresh factorisation
     when ``mc.tangent_reuse > 0``. ``hist`` receives the residual norms (a count of them
     is ``iterations + 1``, or ``+ 2`` after the increment test). ``code`` is one of the
-    module's reason codes; ``work`` holds the last evaluation (state at the step's end);
-    ``its`` counts the linear solves, ``n_fresh`` the factorisations, and ``turn`` [rad] is
-    the hub's rotation over the step about the deployment axis (``log(R_n^T R_n+1)`` of
-    node 0 projected on it).
+    module's reason codes; ``its`` counts the linear solves, ``n_fresh`` the
+    factorisations, ``turn`` [rad] is the hub's rotation over the step about the deployment
+    axis (``log(R_n^T R_n+1)`` of node 0 projected on it). Then the last evaluation (the
+    state at the step's end): ``nodes`` (8, P, 3) = x, v, W, a, A, r_x, r_m, x_arm; ``R``
+    (P, 3, 3); the end strains ``Gamma``, ``K``.
     """
     x0, R0, v0, W0 = s0[0], s0[1], s0[2], s0[3]
     P = x0.shape[0]
@@ -1047,13 +1058,13 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
         hist[n_hist] = rn
         n_hist += 1
         if not math.isfinite(rn):
-            return FAIL_NONFINITE_RESIDUAL, it, n_fresh, wk, _turn(mc, R0, wk[3])
+            return _result(mc, FAIL_NONFINITE_RESIDUAL, it, n_fresh, wk, R0)
         if rn <= mc.residual_tol * scale:
-            return CONVERGED_RESIDUAL, it, n_fresh, wk, _turn(mc, R0, wk[3])
+            return _result(mc, CONVERGED_RESIDUAL, it, n_fresh, wk, R0)
         if it > 0 and rn >= 0.5 * hist[n_hist - 2] and (
                 rn <= STALL_FACTOR * mc.residual_tol * scale
                 or (ratio_last < 1e-12 and rn <= FLOOR_LIMIT * scale)):
-            return CONVERGED_FLOOR, it, n_fresh, wk, _turn(mc, R0, wk[3])
+            return _result(mc, CONVERGED_FLOOR, it, n_fresh, wk, R0)
         if it == mc.max_iterations:
             break
         fresh = True
@@ -1086,7 +1097,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
                 _apply(mc, wk[0], wk[1], dz, wn[0], wn[1])
                 _evaluate(mc, s0, step, wn, tmp)
         if not good:
-            return FAIL_NONFINITE_INCREMENT, it + 1, n_fresh, wk, _turn(mc, R0, wk[3])
+            return _result(mc, FAIL_NONFINITE_INCREMENT, it + 1, n_fresh, wk, R0)
         wk, wn = wn, wk
         s = 0.0
         for i in range(n):
@@ -1096,6 +1107,6 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
             rn = wk[16][0]
             hist[n_hist] = rn
             if math.isfinite(rn):
-                return CONVERGED_INCREMENT, it + 1, n_fresh, wk, _turn(mc, R0, wk[3])
-            return FAIL_NONFINITE_RESIDUAL, it + 1, n_fresh, wk, _turn(mc, R0, wk[3])
-    return FAIL_ITERATIONS, mc.max_iterations, n_fresh, wk, _turn(mc, R0, wk[3])
+                return _result(mc, CONVERGED_INCREMENT, it + 1, n_fresh, wk, R0)
+            return _result(mc, FAIL_NONFINITE_RESIDUAL, it + 1, n_fresh, wk, R0)
+    return _result(mc, FAIL_ITERATIONS, mc.max_iterations, n_fresh, wk, R0)

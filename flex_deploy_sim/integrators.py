@@ -506,8 +506,8 @@ class Stepper:
         use_kept = bool(reuse and self._factor is not None and self._factor_dt == dt
                         and self._factor_age <= reuse)
         hist = np.zeros(mc.max_iterations + 2)
-        code, its, n_fresh, wk, turn = step_kernels.newton_step(mc, state0, step, self._kept,
-                                                                use_kept, hist)
+        code, its, n_fresh, turn, nodes, R1, G1, K1 = step_kernels.newton_step(
+            mc, state0, step, self._kept, use_kept, hist)
         self.n_factorisations += n_fresh
         if reuse and n_fresh:
             self._factor, self._factor_dt, self._factor_age = True, dt, 0
@@ -520,9 +520,10 @@ class Stepper:
             self._factor = None
             return None, res
         self._factor_age += 1
-        strains = beam.Strains(wk[13], wk[14], None, None) if mc.elastic else None
-        d = dict(x=wk[2], R=wk[3], v=wk[4], W=wk[5], a=wk[6], A=wk[7], r_x=wk[9],
-                 r_m=wk[10], x_arm=wk[12], strains=strains)
+        strains = beam.Strains(G1, K1, None, None) if mc.elastic else None
+        x1, v1, W1, a1, A1, r_x, r_m, x_arm = nodes
+        d = dict(x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, r_x=r_x, r_m=r_m, x_arm=x_arm,
+                 strains=strains)
         return self._new_state(s0, dt, d, turn), res
 
     def _try(self, s0, dt, inputs):
