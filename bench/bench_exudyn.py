@@ -269,16 +269,20 @@ def exudyn_case1(mods, n_elements, solver, end, abs_tol=CASE1_ABS_TOL):
     return res
 
 
-def ours(name, end, reuse=0):
+def ours(name, end, reuse=0, elements=None):
     """Run our ``Simulation`` of scenario ``name`` to ``end``; return a result dict.
 
     Only the solver is timed (``Simulation.advance``, every step); the observations (hub
     angle, tip deflection) are computed afterwards from the kept states, as Exudyn's
-    sensors record theirs outside its Newton loop. ``reuse``: ``solver.tangent_reuse``.
+    sensors record theirs outside its Newton loop. ``reuse``: ``solver.tangent_reuse``;
+    ``elements``: elements per bar (None: the scenario's).
     """
     over = {'solver.tangent_reuse': reuse}
     if name == SPINUP:
         over['solver.dt'] = 0.01
+    if elements is not None:
+        for k in range(len(load_scenario(name).bars)):
+            over[f'bars.{k}.elements'] = elements
     sim = Simulation(name, over)
     sim.advance()                       # load (or compile) the kernels outside the timing
     sim.reset()
@@ -375,6 +379,7 @@ def main(argv=None):
               'Newton it/step', 'Jacobians/step', 'metric', 'status']
     rows = [header]
     ratios = []
+    exu_spin, exu_case = [], []
 
     print(f'spin-up: ours (midpoint, 8 three-node elements) to {end_spin:g} s ...', flush=True)
     ref = ours(SPINUP, end_spin)
@@ -391,6 +396,7 @@ def main(argv=None):
     for solver, label in (('trapezoidal', 'trapezoidal'), ('genalpha:0.9', 'gen-alpha 0.9')):
         for n_el in (8, 16):
             res = best_of(REPEATS, exudyn_spinup, mods, n_el, solver, end_spin)
+            exu_spin.append((f'{label}, {n_el} GE2D', res))
             tip, tpk = peak(res)
             dev = 100 * (tip - ref_tip) / abs(ref_tip)
             rows.append(row('spin-up', f'Exudyn {label}, {n_el} GE2D', res,
@@ -419,6 +425,7 @@ def main(argv=None):
     for solver, label in (('trapezoidal', 'trapezoidal'), ('genalpha:0.9', 'gen-alpha 0.9')):
         for n_el in (4, 8):
             res = best_of(REPEATS, exudyn_case1, mods, n_el, solver, end_case)
+            exu_case.append((f'{label}, {n_el}+{n_el} GE2D', res))
             hub = hub_at(res, times)
             dev = ', '.join(f'{100 * (v - r) / abs(r):+.3f} %' for v, r in zip(hub, ref_hub))
             rows.append(row('Case 1', f'Exudyn {label}, {n_el}+{n_el} GE2D', res,
@@ -437,7 +444,51 @@ def main(argv=None):
     print('metric deviations are relative to ours; GE2D = ObjectBeamGeometricallyExact2D '
           '(2-node, linear);')
     print('16 GE2D on the spin-up and 8+8 on Case 1 have the same nodes as our meshes')
+    matched_accuracy(exu_spin, exu_case, end_spin, end_case, times)
     return 0
+
+
+def matched_accuracy(exu_spin, exu_case, end_spin, end_case, times):
+    """Print, for each Exudyn run, our cheapest mesh that is at least as accurate.
+
+    Errors are against our converged reference (16 elements per bar; the refinement study
+    of README "Verification" shows 8 and 16 agree to 5 digits): the spin-up's tip peak, and
+    the larger of the Case 1 hub-angle errors at the sampled times. Ours run with
+    ``tangent_reuse: REUSE`` on 1 to 8 elements per bar.
+    """
+    print()
+    print(f'matched accuracy (ours: midpoint, tangent_reuse {REUSE}; errors against ours '
+          'with 16 elements per bar):')
+    spin_ref = peak(ours(SPINUP, end_spin, REUSE, 16))[0]
+    case_ref = hub_at(ours(CASE1, end_case, REUSE, 16), times)
+
+    def spin_err(res):
+        return abs(peak(res)[0] - spin_ref) / abs(spin_ref)
+
+    def case_err(res):
+        return max(abs(v - r) / abs(r) for v, r in zip(hub_at(res, times), case_ref))
+
+    for case, exu, err, name, meshes, end in (
+            ('spin-up', exu_spin, spin_err, SPINUP, (2, 3, 4, 8), end_spin),
+            ('Case 1', exu_case, case_err, CASE1, (1, 2, 4, 8), end_case)):
+        mine = [(n, ours(name, end, REUSE, n)) for n in meshes]
+        for n, res in mine:
+            print(f'  {case:8s} ours {n} el/bar: error {100 * err(res):.4f} %, '
+                  f'{1e3 * res["wall"] / res["steps"]:.4f} ms/step')
+        for label, res in exu:
+            e = err(res)
+            per = res['wall'] / max(res['steps'], 1)
+            ok = [(r['wall'] / r['steps'], n, err(r)) for n, r in mine if err(r) <= e]
+            status = '' if res['ok'] else ' (diverged later)'
+            if not ok:
+                print(f'  {case:8s} Exudyn {label:28s} error {100 * e:.4f} %{status}: '
+                      'no mesh of ours as accurate among those run')
+                continue
+            best = min(ok)
+            print(f'  {case:8s} Exudyn {label:28s} error {100 * e:.4f} %{status}, '
+                  f'{1e3 * per:.4f} ms/step; ours {best[1]} el/bar, error '
+                  f'{100 * best[2]:.4f} %, {1e3 * best[0]:.4f} ms/step: ratio '
+                  f'{best[0] / per:.2f}')
 
 
 if __name__ == '__main__':
