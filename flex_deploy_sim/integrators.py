@@ -28,7 +28,6 @@ The schedules' rates and accelerations enter at the instants where the equations
 each iteration (never sampled once per step).
 """
 
-from collections import namedtuple
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -37,6 +36,7 @@ import scipy.sparse.linalg as spla
 
 from flex_deploy_sim import beam
 from flex_deploy_sim import dynamics as dyn
+from flex_deploy_sim.compiled_model import CompiledModel
 from flex_deploy_sim.jit import step_kernels
 from flex_deploy_sim.newton import Evaluation, newton_solve, NewtonResult
 from flex_deploy_sim.rotations import exp_so3, log_so3, skew
@@ -109,17 +109,6 @@ def _solve_dense_or_sparse(K):
     lu = spla.splu(K.tocsc())
     return lu.solve
 
-
-# The fields of the compiled step's model (``_step_kernels``), built by ``_compiled_model``.
-CompiledModel = namedtuple('CompiledModel', [
-    'scheme', 'elements', 'master', 'dof_index', 'res_weights', 'inc_weights', 'tr_free',
-    'rot_free', 'M_e', 'hub_mass', 'J_nodes', 'N', 'dN_ds', 'Gamma0', 'K0', 'C_N', 'C_M',
-    'wj', 'hx', 'hth', 'elastic', 'has_loads', 'gg', 'mean_motion', 'load_node',
-    'load_frame', 'load_force', 'load_moment', 'L', 'total_mass', 'floor', 'residual_tol',
-    'increment_tol', 'increment_test', 'max_iterations', 'predictor', 'tangent_reuse',
-    'hub_fixed', 'hub_prescribed', 'kl', 'rigid', 'd_static', 'Q_static', 'hinge_root',
-    'hinge_axis', 'hinge_offset', 'bar_start', 'bar_count', 'bar_lengths', 'dcm_first',
-    'root_point', 'hub_R0', 'hub_axis', 'deploy_axis', 'elem_red', 'elem_direct'])
 
 # The texts of the compiled step's reason codes (``_step_kernels``), as ``newton`` words them.
 FAST_REASONS = ('residual below tolerance', 'residual at the round-off floor',
@@ -194,6 +183,9 @@ class Stepper:
         self.compiled = bool(compiled and model.n_free > 0)
         if self.compiled:
             self._mc = self._compiled_model()
+            self._mc_fields = tuple(self._mc)
+            self._hist = np.zeros(self._mc.max_iterations + 2)
+            self._no_scales = np.zeros(0)
         self.reset()
 
     def _compiled_model(self):
@@ -494,8 +486,11 @@ class Stepper:
             hub_motion = np.array(inputs.hub_schedule.evaluate(t1), dtype=float)
         else:
             hub_motion = _ZERO3
-        scales = np.array([ld.time_function.evaluate(t_eval)[0] for ld in sc.loads],
-                          dtype=float)
+        if sc.loads:
+            scales = np.array([ld.time_function.evaluate(t_eval)[0] for ld in sc.loads],
+                              dtype=float)
+        else:
+            scales = self._no_scales
         e_R = dyn.radial_direction(sc.orbit, t_eval) if mc.gg else _ZERO3
         strains = s0.strains
         if strains is None:
@@ -505,9 +500,9 @@ class Stepper:
         reuse = self.settings.tangent_reuse
         use_kept = bool(reuse and self._factor is not None and self._factor_dt == dt
                         and self._factor_age <= reuse)
-        hist = np.zeros(mc.max_iterations + 2)
-        code, its, n_fresh, turn, nodes, R1, G1, K1 = step_kernels.newton_step(
-            mc, state0, step, self._kept, use_kept, hist)
+        hist = self._hist
+        code, its, n_fresh, turn, nodes, R1, G1, K1 = step_kernels.newton_step_packed(
+            self._mc_fields, state0, step, self._kept, use_kept, hist)
         self.n_factorisations += n_fresh
         if reuse and n_fresh:
             self._factor, self._factor_dt, self._factor_age = True, dt, 0
