@@ -33,6 +33,8 @@ from flex_deploy_sim.compiled_model import CompiledModel
 STALL_FACTOR = 100.0
 FLOOR_LIMIT = 1e-6
 CONTRACTION = 0.3
+# The double-precision machine epsilon.
+EPS = 2.220446049250313e-16
 
 # Reason codes of newton_step (integrators.FAST_REASONS gives their texts).
 CONVERGED_RESIDUAL = 0
@@ -408,7 +410,7 @@ def _evaluate(mc, s0, step, wk, tmp):
         else:
             terms = max(terms, math.sqrt(ss))
     tol = mc.residual_tol
-    roundoff = 4.0 * np.finfo(np.float64).eps * math.sqrt(max(r.shape[0], 1)) * math.sqrt(phys)
+    roundoff = 4.0 * EPS * math.sqrt(max(r.shape[0], 1)) * math.sqrt(phys)
     norms[0] = rn
     norms[1] = max(terms, (mc.floor + roundoff) / tol)
 
