@@ -13,6 +13,7 @@ sim_node:
     frame_id: world                   # world frame N (orbit frame O in orbit) (read-only)
     hub_frame_id: hub                 # hub body frame B (read-only)
     record_path: ''                   # MCAP file or bag folder; '' = no recording (read-only)
+    record_overwrite: false           # replace an existing recording, else refuse (read-only)
     replay_commands: ''               # MCAP whose commands are re-applied (read-only)
     modal:
       n_modes: 4                      # elastic modes published, 1..50 (read-only)

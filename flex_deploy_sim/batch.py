@@ -89,11 +89,12 @@ class _Progress:
 
 
 def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdout,
-              mcap_path=None):
+              mcap_path=None, overwrite=False):
     """Run a scenario to its end; write the CSV (and the MCAP); return ``(simulation, rows)``.
 
     ``mcap_path``: record every sample to this MCAP file as ``sim_node`` would (its topics,
-    stamped with sim time), through ``flex_deploy_sim.outputs`` (rclpy is imported only then).
+    stamped with sim time), through ``flex_deploy_sim.outputs`` (rclpy is imported only then);
+    an existing file there is kept and the run refused unless ``overwrite``.
 
     Raises:
         ScenarioError: the scenario or an override is invalid.
@@ -107,7 +108,8 @@ def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdo
     recording = None
     if mcap_path:
         from flex_deploy_sim.outputs import BatchRecording
-        recording = BatchRecording(sim, mcap_path, {'scenario_overrides': list(overrides or [])})
+        recording = BatchRecording(sim, mcap_path, {'scenario_overrides': list(overrides or [])},
+                                   overwrite=overwrite)
     handle = open(csv_path, 'w', newline='') if csv_path else None
     writer = csv.writer(handle) if handle else None
     if writer:
@@ -165,7 +167,7 @@ def _cmd_simulate(args):
     t0 = time.perf_counter()
     try:
         sim, rows = run_batch(args.scenario, args.set, args.csv, args.quiet,
-                              mcap_path=args.mcap)
+                              mcap_path=args.mcap, overwrite=args.overwrite)
     except FlexDeployError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 1
@@ -185,7 +187,10 @@ def add_parser(subparsers):
                         'solver.dt=0.05 (repeatable)')
     p.add_argument('--csv', metavar='FILE', help='write the time history to FILE')
     p.add_argument('--mcap', metavar='FILE',
-                   help='also record the run to FILE (MCAP, the topics of sim_node)')
+                   help='also record the run to FILE (MCAP, the topics of sim_node); an '
+                        'existing FILE is kept and the run refused, unless --overwrite')
+    p.add_argument('--overwrite', action='store_true',
+                   help='let --mcap replace an existing recording')
     p.add_argument('--quiet', action='store_true', help='no progress bar and no summary')
     p.set_defaults(func=_cmd_simulate)
     return p

@@ -267,13 +267,16 @@ class BatchRecording:
     """Record a batch run (no ROS graph) to MCAP through the same :class:`Outputs` path.
 
     Every sample passed to :meth:`sample` gives ``/clock``, the state topics and a diagnostic
-    status, stamped with its sim time. Raises RecordingError if ``path`` is unwritable.
+    status, stamped with its sim time. Raises RecordingError if ``path`` is unwritable, or
+    exists and ``overwrite`` is false.
     """
 
-    def __init__(self, sim, path, parameters=None, frame_id='world', hub_frame_id='hub'):
+    def __init__(self, sim, path, parameters=None, frame_id='world', hub_frame_id='hub',
+                 overwrite=False):
         params = {'scenario': sim.scenario.name}
         params.update(parameters or {})
-        self.recorder = McapRecorder(path, metadata=recording_metadata(sim, params))
+        self.recorder = McapRecorder(path, metadata=recording_metadata(sim, params),
+                                     overwrite=overwrite)
         self.outputs = Outputs(sim, frame_id, hub_frame_id, recorder=self.recorder)
         self.L0_N = None
 

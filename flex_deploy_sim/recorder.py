@@ -341,8 +341,9 @@ class _UnbufferedFile:
     not a ``RawIOBase``, which the MCAP writer would wrap in a ``BufferedWriter``.
     """
 
-    def __init__(self, path):
-        self._raw = open(path, 'wb', buffering=0)
+    def __init__(self, path, overwrite=False):
+        # 'xb' creates the file or fails if it exists, atomically: no recording is lost.
+        self._raw = open(path, 'wb' if overwrite else 'xb', buffering=0)
         self.name = str(path)
 
     def write(self, data):
@@ -360,6 +361,24 @@ class _UnbufferedFile:
 
     def close(self):
         self._raw.close()
+
+
+def _open_recording(file_path, overwrite):
+    """Create the parents and open ``file_path`` for writing; raise RecordingError if not."""
+    try:
+        file_path.parent.mkdir(parents=True, exist_ok=True)
+        return _UnbufferedFile(file_path, overwrite)
+    except FileExistsError as exc:
+        if file_path.exists():
+            raise RecordingError(
+                exc.errno, f'cannot record to {file_path}: it exists and holds an earlier '
+                'recording, which is kept (choose another path, remove it, or allow '
+                'overwriting: record_overwrite / --overwrite)') from None
+        error = exc
+    except OSError as exc:
+        error = exc
+    raise RecordingError(error.errno,
+                         f'cannot record to {file_path}: {error.strerror or error}') from None
 
 
 def _recording_file(path):
@@ -503,14 +522,18 @@ class McapRecorder:
         records (the node passes ``scenario``, ``parameters`` and ``package``).
     :param chunk_size: bytes of messages per chunk (rosbag2's default is 768 KiB).
     :param compression: ``'none'`` (rosbag2's default), ``'zstd'`` or ``'lz4'``.
-    :raises RecordingError: the path cannot be created or opened for writing, naming the path
-        and the OS's reason; or ``metadata``, ``chunk_size`` or ``compression`` is invalid.
+    :param overwrite: replace an existing file; by default an existing recording is never
+        touched and the constructor raises instead.
+    :raises RecordingError: the file exists (and ``overwrite`` is false), or the path cannot
+        be created or opened for writing, naming the path and the OS's reason; or
+        ``metadata``, ``chunk_size`` or ``compression`` is invalid.
     """
 
     _COMPRESSION = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD,
                     'lz4': CompressionType.LZ4}
 
-    def __init__(self, path, metadata=None, chunk_size=DEFAULT_CHUNK_SIZE, compression='none'):
+    def __init__(self, path, metadata=None, chunk_size=DEFAULT_CHUNK_SIZE, compression='none',
+                 overwrite=False):
         if compression not in self._COMPRESSION:
             raise RecordingError(
                 f'compression must be one of {sorted(self._COMPRESSION)}, got {compression!r}')
@@ -522,13 +545,7 @@ class McapRecorder:
         else:
             file_path, is_dir = _recording_file(path)
             bag_dir = file_path.parent if is_dir else None
-            try:
-                file_path.parent.mkdir(parents=True, exist_ok=True)
-                stream = _UnbufferedFile(file_path)
-            except OSError as exc:
-                raise RecordingError(
-                    exc.errno, f'cannot record to {file_path}: '
-                    f'{exc.strerror or exc}') from None
+            stream = _open_recording(file_path, overwrite)
             owns = True
         try:
             rec = _Recording(stream, owns, file_path, bag_dir, chunk_size,

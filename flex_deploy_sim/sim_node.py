@@ -64,6 +64,7 @@ PARAMETER_HELP = """parameters (set with --ros-args -p NAME:=VALUE or --params-f
   auto_deploy            follow the scenario's hinge schedules, else hold [true]
   frame_id, hub_frame_id world and hub frame ids (read-only) [world, hub]
   record_path            MCAP file or folder; empty = no recording (read-only) ['']
+  record_overwrite       replace an existing recording there, else refuse (read-only) [false]
   replay_commands        MCAP whose recorded commands are re-applied (read-only) ['']
   modal.n_modes          elastic modes published, 1..50 (read-only) [4]
   modal.recompute_angle  hinge motion [rad] after which the modes are recomputed [0.05]
@@ -147,6 +148,9 @@ PARAMETERS = (
     ParameterSpec('hub_frame_id', 'hub', 'string', 'hub body frame id (B)', read_only=True),
     ParameterSpec('record_path', '', 'string',
                   'MCAP file (.mcap) or bag folder to record to; empty = no recording',
+                  read_only=True),
+    ParameterSpec('record_overwrite', False, 'bool',
+                  'let record_path replace an existing recording (false: refuse to start)',
                   read_only=True),
     ParameterSpec('replay_commands', '', 'string',
                   'an MCAP recording whose hinge commands are re-applied at their sim times',
@@ -287,7 +291,8 @@ class SimNode(Node):
         if cfg['record_path']:
             recorder = McapRecorder(
                 cfg['record_path'],
-                metadata=out_mod.recording_metadata(self.sim, self._parameter_strings()))
+                metadata=out_mod.recording_metadata(self.sim, self._parameter_strings()),
+                overwrite=cfg['record_overwrite'])
         self.outputs = out_mod.Outputs(
             self.sim, cfg['frame_id'], cfg['hub_frame_id'], names=names,
             publishers=publishers, recorder=recorder, n_modes=cfg['modal.n_modes'],

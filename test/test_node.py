@@ -630,6 +630,24 @@ def test_batch_mcap_records_the_node_topics(tmp_path):
         assert angles[messages.seconds_to_ns(row[0])] == pytest.approx(row[1], abs=1e-12)
     meta = read_metadata(path)
     assert yaml.safe_load(meta['scenario']['yaml']) == sim.scenario.to_dict()
+    # A second run to the same file is refused and the first recording kept, unless allowed.
+    before = path.read_bytes()
+    with pytest.raises(RecordingError, match='kept'):
+        batch.run_batch(SCENARIO, overrides, quiet=True, mcap_path=str(path))
+    assert path.read_bytes() == before
+    batch.run_batch(SCENARIO, overrides, quiet=True, mcap_path=str(path), overwrite=True)
+    assert len(_hub_angles(path)) == 11
+
+
+def test_existing_recording_refused_unless_record_overwrite(ros, tmp_path):
+    """``record_path`` on an existing recording: start-up refused, the file untouched."""
+    path = tmp_path / 'kept.mcap'
+    path.write_bytes(b'an earlier recording')
+    with pytest.raises(RecordingError, match='kept'):
+        ros.sim_node(record_path=str(path))
+    assert path.read_bytes() == b'an earlier recording'
+    node = ros.sim_node(record_path=str(path), record_overwrite=True, duration=1.0)
+    assert node.get_parameter('record_overwrite').value is True
 
 
 class _FullDisk:

@@ -383,3 +383,26 @@ def test_write_checks_topic_and_time(tmp_path):
         assert rec.add_topic('/clock', 'rosgraph_msgs/msg/Clock') == 1
         with pytest.raises(RecordingError, match='already recorded'):
             rec.add_topic('/clock', 'std_msgs/msg/Float64MultiArray')
+
+
+def test_an_existing_recording_is_kept(tmp_path):
+    """A path holding a recording is refused (EEXIST, naming it) and its bytes are untouched.
+
+    With ``overwrite=True`` it is replaced; the bag-folder form is guarded the same way.
+    """
+    path = tmp_path / 'run.mcap'
+    _record(path)
+    before = path.read_bytes()
+    with pytest.raises(RecordingError) as info:
+        McapRecorder(path)
+    assert info.value.errno == errno.EEXIST and str(path) in str(info.value)
+    assert 'kept' in str(info.value)
+    assert path.read_bytes() == before
+    with McapRecorder(path, overwrite=True):
+        pass
+    assert len(path.read_bytes()) < len(before)         # replaced by an empty recording
+    bag = tmp_path / 'bag'
+    with McapRecorder(bag):
+        pass
+    with pytest.raises(RecordingError, match='exists'):
+        McapRecorder(bag)
