@@ -21,7 +21,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from flex_deploy_sim.rotations import dcm_from_quat, quat_from_dcm
@@ -109,6 +109,11 @@ def _point(p):
 
 def _quat(q):
     return Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
+
+
+def event(text):
+    """Return a ``std_msgs/String`` event message (``'reset'``)."""
+    return String(data=str(text))
 
 
 def clock(ns):

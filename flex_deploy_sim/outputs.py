@@ -40,6 +40,11 @@ COMMAND_TOPICS = {
     'trajectory': ('~/hinge_trajectory', 'trajectory_msgs/msg/JointTrajectory'),
     'array': ('~/hinge_commands', 'std_msgs/msg/Float64MultiArray'),
 }
+#: Event topics: what happened to the run besides stepping (``reset``), published and
+#: recorded so that a re-simulation from the recording repeats it.
+EVENT_TOPICS = {
+    'events': ('~/events', 'std_msgs/msg/String'),
+}
 #: The keys published with every sample (after ``clock``, which goes out every step).
 SAMPLE_KEYS = ('odometry', 'poses', 'joint_states', 'modal_amplitudes', 'modal_frequencies',
                'markers')
@@ -64,7 +69,7 @@ def resolve_name(name, node_name=NODE_NAME, namespace='/'):
 
 
 def topic_names(node_name=NODE_NAME, namespace='/', resolve=None):
-    """Return ``{key: absolute topic name}`` of every state and command topic.
+    """Return ``{key: absolute topic name}`` of every state, command and event topic.
 
     ``resolve``: a function of the relative name (``Node.resolve_topic_name``), default
     :func:`resolve_name` for ``node_name`` in ``namespace``.
@@ -74,12 +79,13 @@ def topic_names(node_name=NODE_NAME, namespace='/', resolve=None):
             return resolve_name(name, node_name, namespace)
     specs = dict(STATE_TOPICS)
     specs.update(COMMAND_TOPICS)
+    specs.update(EVENT_TOPICS)
     return {key: resolve(name) for key, (name, _) in specs.items()}
 
 
 def topic_type(key):
-    """Return the message type (``pkg/msg/Type``) of a state topic or command kind ``key``."""
-    return {**STATE_TOPICS, **COMMAND_TOPICS}[key][1]
+    """Return the message type (``pkg/msg/Type``) of a state, command or event topic ``key``."""
+    return {**STATE_TOPICS, **COMMAND_TOPICS, **EVENT_TOPICS}[key][1]
 
 
 def recording_metadata(sim, parameters):
@@ -165,7 +171,7 @@ class Outputs:
         self.line_width = 0.005 * total_length
         self.has_hub = bool(model.has_hub)
         if recorder is not None:
-            for key in list(STATE_TOPICS) + list(COMMAND_TOPICS):
+            for key in list(STATE_TOPICS) + list(COMMAND_TOPICS) + list(EVENT_TOPICS):
                 recorder.add_topic(self.names[key], topic_type(key), TOPIC_QOS)
 
     # -- the one path every message takes
@@ -214,6 +220,10 @@ class Outputs:
         values = list(values) + self.recording_values()
         return self.emit('diagnostics', messages.diagnostic_array(ns, level, message, values),
                          ns)
+
+    def publish_event(self, text, ns):
+        """Publish and record an event of the run (``'reset'``) at ``ns`` [ns]."""
+        return self.emit('events', messages.event(text), ns)
 
     def record_command(self, kind, data, ns):
         """Record a received command's bytes on its own topic at ``ns`` (sim time) [ns]."""

@@ -11,7 +11,8 @@ Time: the published clock is ``offset + sim time`` [ns]; the offset grows at eve
 ``/clock`` never goes back. Every header stamp and every recorded ``log_time`` is that clock.
 A command is applied at the sim time it is received, before the step that starts then; a
 recorded command is re-applied (``replay_commands``) before the step that starts at its
-recorded time, so a re-simulation takes exactly the same steps.
+recorded time, and a recorded reset (``~/events``) at the clock it happened, so a
+re-simulation takes exactly the same steps.
 """
 
 import argparse
@@ -35,7 +36,7 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -214,7 +215,7 @@ def command_payload(kind, msg):
     return list(msg.joint_names), points
 
 
-MESSAGE_CLASSES = {'targets': JointState, 'trajectory': JointTrajectory,
+MESSAGE_CLASSES = {'events': String, 'targets': JointState, 'trajectory': JointTrajectory,
                    'array': Float64MultiArray}
 ROS_TYPES = {'string': ParameterType.PARAMETER_STRING,
              'double': ParameterType.PARAMETER_DOUBLE,
@@ -284,7 +285,7 @@ class SimNode(Node):
         names = out_mod.topic_names(resolve=self.resolve_topic_name)
         qos = QoSProfile(depth=out_mod.QOS_DEPTH)
         publishers = {}
-        for key, (rel, _) in out_mod.STATE_TOPICS.items():
+        for key, (rel, _) in {**out_mod.STATE_TOPICS, **out_mod.EVENT_TOPICS}.items():
             msg_class = message_class(out_mod.topic_type(key))
             publishers[key] = self.create_publisher(msg_class, rel, qos)
         recorder = None
@@ -374,8 +375,8 @@ class SimNode(Node):
         if not Path(path).exists():
             raise NodeConfigError(f'parameter replay_commands: no such file {path!r}')
         wanted = {}
-        for kind, (rel, msg_type) in out_mod.COMMAND_TOPICS.items():
-            wanted[rel[1:]] = (kind, msg_type)   # '/hinge_targets'
+        for kind, (rel, msg_type) in {**out_mod.COMMAND_TOPICS, **out_mod.EVENT_TOPICS}.items():
+            wanted[rel[1:]] = (kind, msg_type)   # '/hinge_targets', '/events'
         out = []
         for topic, msg_type, log_ns, data, _ in read_messages(path):
             for suffix, (kind, expected) in wanted.items():
@@ -548,13 +549,16 @@ class SimNode(Node):
     # -- commands
 
     def _apply_due_replay(self):
-        now = self.clock_ns()
+        """Re-apply the recorded commands and resets that are due at the current clock."""
         while (self._replay_index < len(self._replay)
-               and self._replay[self._replay_index][0] <= now):
+               and self._replay[self._replay_index][0] <= self.clock_ns()):
             _, kind, msg, data = self._replay[self._replay_index]
             self._replay_index += 1
             self.replayed += 1
-            self.handle_command(kind, msg, data)
+            if kind != 'events':
+                self.handle_command(kind, msg, data)
+            elif msg.data == 'reset':
+                self.reset()
 
     def _on_command_bytes(self, kind, data):
         msg = deserialize_message(data, MESSAGE_CLASSES[kind])
@@ -583,7 +587,18 @@ class SimNode(Node):
     # -- services
 
     def _on_reset(self, request, response):
+        response.message = self.reset()
+        response.success = True
+        return response
+
+    def reset(self):
+        """Return to the scenario's initial state; the clock goes on. Return a report.
+
+        The reset is published and recorded on ``~/events`` at the clock it happened, so a
+        re-simulation (``replay_commands``) repeats it there.
+        """
         last = max(self._last_clock_ns, self.clock_ns())
+        self.outputs.publish_event('reset', last)
         self.sim.reset()
         self._apply_auto_deploy()
         self._offset_ns = last + messages.seconds_to_ns(self.sim.dt)
@@ -592,11 +607,10 @@ class SimNode(Node):
         self.outputs.modal.reset()
         self._restart_pacing()
         self._publish_initial()
-        response.success = True
-        response.message = (f'reset to the initial state of {self.sim.scenario.name}; '
-                            f'clock continues at {self._offset_ns * 1e-9:.9g} s')
-        self.get_logger().info(response.message)
-        return response
+        message = (f'reset to the initial state of {self.sim.scenario.name}; '
+                   f'clock continues at {self._offset_ns * 1e-9:.9g} s')
+        self.get_logger().info(message)
+        return message
 
     def _on_pause(self, request, response):
         self.paused = bool(request.data)

@@ -549,6 +549,28 @@ def _hub_angles(path):
     return out
 
 
+def _resimulate(ros, node, first, second, duration):
+    """Close the live ``node``; re-simulate ``first`` into ``second``; check the hub angles.
+
+    Returns the re-simulating node (closed). The hub angles of both recordings must have
+    the same stamps and agree to 1e-12 rad, and the commands must have turned the hub.
+    """
+    ros.spin_until(lambda: node.done)
+    assert node.close()
+    ros.destroy(node)
+    node = ros.sim_node(auto_deploy=False, duration=duration, record_path=str(second),
+                        default_max_rate=0.2, max_accel=0.05, replay_commands=str(first),
+                        real_time_factor=0.0)
+    ros.spin_until(lambda: node.done)
+    assert node.close()
+    live, resim = _hub_angles(first), _hub_angles(second)
+    assert sorted(live) == sorted(resim)
+    assert max(abs(v) for v in live.values()) > 1e-4       # the commands turned the hub
+    for stamp, angle in live.items():
+        assert abs(resim[stamp] - angle) <= 1e-12
+    return node, live
+
+
 def test_resimulation_reproduces_recorded_hub_angles(ros, tmp_path):
     """replay_commands re-applies the recorded commands: hub angles equal to 1e-12."""
     first = tmp_path / 'live.mcap'
@@ -569,26 +591,39 @@ def test_resimulation_reproduces_recorded_hub_angles(ros, tmp_path):
     ros.spin_until(lambda: node.sim.t >= 14.0)
     probe.publishers['array'].publish(_array([0.2]))
     ros.spin_until(lambda: node.accepted['array'] == 1)
-    ros.spin_until(lambda: node.done)
-    assert node.close()
-    ros.destroy(node)
-
     second = tmp_path / 'resim.mcap'
-    node = ros.sim_node(auto_deploy=False, duration=20.0, record_path=str(second),
-                        default_max_rate=0.2, max_accel=0.05, replay_commands=str(first),
-                        real_time_factor=0.0)
-    ros.spin_until(lambda: node.done)
+    node, live = _resimulate(ros, node, first, second, 20.0)
     assert node.replayed == 4 and node.accepted == {'targets': 1, 'trajectory': 1, 'array': 1}
-    assert node.close()
-    live, resim = _hub_angles(first), _hub_angles(second)
-    assert sorted(live) == sorted(resim) and len(live) == 41
-    assert max(abs(v) for v in live.values()) > 1e-4       # the commands turned the hub
-    for stamp, angle in live.items():
-        assert abs(resim[stamp] - angle) <= 1e-12
+    assert len(live) == 41
     # The re-simulation recorded the replayed commands again, at the same times.
     commands = [outputs.topic_names()[k] for k in outputs.COMMAND_TOPICS]
     assert ([(t, bytes(d)) for t_, _, t, d, _ in read_messages(first, topics=commands)]
             == [(t, bytes(d)) for t_, _, t, d, _ in read_messages(second, topics=commands)])
+
+
+def test_resimulation_repeats_a_reset(ros, tmp_path):
+    """A reset is recorded on ~/events and replayed at its clock: hub angles to 1e-12."""
+    first = tmp_path / 'live_reset.mcap'
+    probe = ros.probe()
+    node = ros.sim_node(auto_deploy=False, duration=14.0, record_path=str(first),
+                        default_max_rate=0.2, max_accel=0.05)
+    ros.spin_until(lambda: probe.publishers['targets'].get_subscription_count() > 0
+                   and probe.publishers['array'].get_subscription_count() > 0)
+    ros.spin_until(lambda: node.sim.t >= 2.0)
+    probe.publishers['targets'].publish(_targets(['bar2_hinge'], [0.8]))
+    ros.spin_until(lambda: node.accepted['targets'] == 1)
+    ros.spin_until(lambda: node.sim.t >= 5.0)
+    assert probe.reset(ros).success
+    ros.spin_until(lambda: node.clock_ns() >= messages.seconds_to_ns(8.0))
+    probe.publishers['array'].publish(_array([0.5]))
+    ros.spin_until(lambda: node.accepted['array'] == 1)
+    second = tmp_path / 'resim_reset.mcap'
+    node, _ = _resimulate(ros, node, first, second, 14.0)
+    assert node.replayed == 3 and node.accepted == {'targets': 1, 'trajectory': 0, 'array': 1}
+    events = outputs.topic_names()['events']
+    recorded = [[(t, bytes(d)) for _, _, t, d, _ in read_messages(path, topics=[events])]
+                for path in (first, second)]
+    assert len(recorded[0]) == 1 and recorded[0] == recorded[1]
 
 
 # ----------------------------------------------------------------------------------------------
