@@ -198,20 +198,31 @@ def check_parameter(name, value):
 # The node
 # ----------------------------------------------------------------------------------------------
 
-def command_payload(kind, msg):
+def command_payload(kind, msg, now_ns=None):
     """Return the ``HingeCommander`` payload (plain lists) of a command message.
 
     ``targets`` (JointState): ``(names, positions, velocities)``; ``array``
     (Float64MultiArray): the values; ``trajectory`` (JointTrajectory): ``(joint_names,
-    [(time_from_start [s], positions, velocities)])``. The trajectory's header stamp is
-    ignored: ``time_from_start`` counts from the sim time the command is applied.
+    [(time from now [s], positions, velocities)])``. A trajectory's ``time_from_start``
+    counts from its header stamp, or from now (``now_ns``, the published clock [ns]) when
+    the stamp is zero or ``now_ns`` is None; points whose time has passed are dropped, and a
+    trajectory with no point left is a CommandError naming the stamp and the clock.
     """
     if kind == 'targets':
         return list(msg.name), list(msg.position), list(msg.velocity)
     if kind == 'array':
         return list(msg.data)
-    points = [(p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec, list(p.positions),
-               list(p.velocities)) for p in msg.points]
+    stamp_ns = messages.stamp_to_ns(msg.header.stamp)
+    shift = 0.0 if (stamp_ns == 0 or now_ns is None) else (stamp_ns - now_ns) * 1e-9
+    points = [(p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec + shift,
+               list(p.positions), list(p.velocities)) for p in msg.points]
+    if shift < 0.0 and msg.points:
+        points = [p for p in points if p[0] > 0.0]
+        if not points:
+            raise CommandError(
+                f'hinge_trajectory: every point is in the past: header stamp '
+                f'{stamp_ns * 1e-9:.9g} s plus the last time_from_start is before the clock '
+                f'{now_ns * 1e-9:.9g} s (stamp 0 starts the trajectory on receipt)')
     return list(msg.joint_names), points
 
 
@@ -574,7 +585,7 @@ class SimNode(Node):
         try:
             schedules = self.commander.apply_targets(
                 self.sim.t, self.sim.inputs.hinge_schedules, kind,
-                command_payload(kind, msg))
+                command_payload(kind, msg, self.clock_ns()))
         except CommandError as exc:
             self.rejected[kind] += 1
             self.get_logger().warning(f'rejected {out_mod.COMMAND_TOPICS[kind][0][2:]} '

@@ -280,6 +280,14 @@ def _trajectory(names, points):
     return msg
 
 
+def _stamped(msg, seconds):
+    """Return ``msg`` with its header stamped at ``seconds`` of the published clock."""
+    sec = int(math.floor(seconds))
+    msg.header.stamp.sec = sec
+    msg.header.stamp.nanosec = int(round((seconds - sec) * 1e9))
+    return msg
+
+
 def _array(values):
     from std_msgs.msg import Float64MultiArray
 
@@ -311,6 +319,42 @@ def test_hinge_target_moves_smoothly_and_retarget_stays_smooth(ros):
     assert np.abs(rates).max() <= 0.2 + 1e-9
     # |rate change| per sample <= max_accel * dt: no jump at the start or at the retarget.
     assert np.abs(np.diff(rates)).max() <= 0.05 * DT * (1 + 1e-6)
+
+
+def test_trajectory_header_stamp_sets_its_start(ros):
+    """A trajectory's points are reached at its header stamp + time_from_start (1e-9 rad).
+
+    Points already past are dropped, a trajectory with none left is rejected and changes
+    nothing, and stamp 0 starts on receipt.
+    """
+    probe = ros.probe()
+    node = ros.sim_node(auto_deploy=False, duration=30.0, default_max_rate=0.2,
+                        max_accel=0.05)
+    ros.spin_until(lambda: probe.publishers['trajectory'].get_subscription_count() > 0)
+    ros.spin_until(lambda: node.sim.t >= 3.0)
+    probe.pause(ros, True)
+    now = node.clock_ns() * 1e-9
+    start = now + 4 * DT                                   # in the future, on a step
+    probe.publishers['trajectory'].publish(
+        _stamped(_trajectory(['bar2_hinge'], [(2.0, [0.3]), (4.0, [0.5])]), start))
+    ros.spin_until(lambda: node.accepted['trajectory'] == 1)
+    schedule = node.sim.inputs.hinge_schedules[0]
+    assert schedule.evaluate(start + 2.0)[0] == pytest.approx(0.3, abs=1e-9)
+    assert schedule.evaluate(start + 4.0)[0] == pytest.approx(0.5, abs=1e-9)
+    probe.publishers['trajectory'].publish(
+        _stamped(_trajectory(['bar2_hinge'], [(1.0, [0.1])]), now - 2.0))      # all past
+    ros.spin_until(lambda: node.rejected['trajectory'] == 1)
+    assert node.sim.inputs.hinge_schedules[0] is schedule
+    # Partly past: the points still ahead are kept, at their stamped times.
+    probe.publishers['trajectory'].publish(
+        _stamped(_trajectory(['bar2_hinge'], [(1.0, [0.1]), (3.0, [-0.2])]), now - 2.0))
+    ros.spin_until(lambda: node.accepted['trajectory'] == 2)
+    assert node.sim.inputs.hinge_schedules[0].evaluate(now + 1.0)[0] == pytest.approx(
+        -0.2, abs=1e-9)
+    probe.publishers['trajectory'].publish(_trajectory(['bar2_hinge'], [(2.0, [0.25])]))
+    ros.spin_until(lambda: node.accepted['trajectory'] == 3)
+    assert node.sim.inputs.hinge_schedules[0].evaluate(now + 2.0)[0] == pytest.approx(
+        0.25, abs=1e-9)
 
 
 BAD_COMMANDS = [
