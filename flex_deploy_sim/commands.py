@@ -111,12 +111,49 @@ class PiecewiseQuintic:
 
 
 def _real_roots(c):
-    """Return the real roots of the power-basis polynomial ``c`` (trailing zeros trimmed)."""
-    c = np.trim_zeros(np.asarray(c, dtype=float), 'b')
-    if c.size <= 1:
+    """Return the real roots of the power-basis polynomial ``c`` (trailing zeros trimmed).
+
+    A root counts as real when its imaginary part is at most 1e-6 of max(1, |root|) (a
+    double root computed as a close complex pair). Degrees 1 and 2 in closed form, higher
+    ones as the eigenvalues of the companion matrix (what ``np.roots`` does, without its
+    per-call overhead: the planner solves some 600 of these per command).
+    """
+    c = [float(x) for x in c]
+    while c and c[-1] == 0.0:
+        c.pop()
+    n = len(c) - 1
+    if n <= 0:
         return []
-    roots = np.roots(c[::-1])
+    if n == 1:
+        return [-c[0] / c[1]]
+    if n == 2:
+        a, b, k = c[2], c[1], c[0]
+        disc = b * b - 4.0 * a * k
+        if disc >= 0.0:
+            # The stable pair: q = -(b + sign(b) sqrt(disc)) / 2, roots q / a and k / q.
+            q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+            return [q / a, k / q] if q != 0.0 else [0.0, 0.0]
+        re = -b / (2.0 * a)
+        im = math.sqrt(-disc) / (2.0 * abs(a))
+        return [re, re] if im <= 1e-6 * max(1.0, math.hypot(re, im)) else []
+    companion = np.zeros((n, n))
+    companion[0, :] = [-x / c[n] for x in c[n - 1::-1]]
+    companion[np.arange(1, n), np.arange(n - 1)] = 1.0
+    roots = np.linalg.eigvals(companion)
     return [float(r.real) for r in roots if abs(r.imag) <= 1e-6 * max(1.0, abs(r))]
+
+
+def _polyval(c, s):
+    """Return the power-basis polynomial ``c`` at ``s`` (Horner, plain floats)."""
+    out = 0.0
+    for ci in reversed(c):
+        out = out * s + ci
+    return out
+
+
+def _polyder(c):
+    """Return the derivative's coefficients of the power-basis polynomial ``c``."""
+    return [i * c[i] for i in range(1, len(c))]
 
 
 def quintic_hermite(p0, v0, a0, p1, v1, a1, h):
@@ -139,18 +176,17 @@ def _segment_extremes(c, h):
     The extremes are found exactly, at the ends and at the real roots in [0, h] of the
     derivative polynomials, evaluated in the normalised time ``s = u / h`` for conditioning.
     """
-    q = np.array([ci * h ** i for i, ci in enumerate(c)])      # q(s) = p(h s)
-    dq = np.polynomial.polynomial.polyder(q)
-    ddq = np.polynomial.polynomial.polyder(dq)
-    dddq = np.polynomial.polynomial.polyder(ddq)
+    q = [float(ci) * h ** i for i, ci in enumerate(c)]           # q(s) = p(h s)
+    dq = _polyder(q)
+    ddq = _polyder(dq)
+    dddq = _polyder(ddq)
 
     def candidates(deriv):
         return [0.0, 1.0] + [s for s in _real_roots(deriv) if 0.0 < s < 1.0]
 
-    pv = np.polynomial.polynomial.polyval
-    values = [pv(s, q) for s in candidates(dq)]
-    rate = max(abs(pv(s, dq)) for s in candidates(ddq)) / h
-    accel = max(abs(pv(s, ddq)) for s in candidates(dddq)) / h ** 2
+    values = [_polyval(q, s) for s in candidates(dq)]
+    rate = max(abs(_polyval(dq, s)) for s in candidates(ddq)) / h
+    accel = max(abs(_polyval(ddq, s)) for s in candidates(dddq)) / h ** 2
     return min(values), max(values), rate, accel
 
 
