@@ -316,31 +316,6 @@ def _midpoint_rotation(R0i, R1i, Rmi, rel, th, E):
 
 
 @njit(cache=True)
-def _averaged_forces_one(x0e, R0e, xp, Rp, G0s, K0s, CN, CM, N, dNe, G0e, K0e, wje, work,
-                         out):
-    """Stacked midpoint forces ``[f_1, m_1, ..., m_3]`` (18,) of one element into ``out``.
-
-    As ``dynamics._averaged_element_forces``: stresses from the averaged strains of the
-    start (``G0s``, ``K0s``) and of the end state ``(xp, Rp)``, acting through the midpoint
-    geometry (positions averaged, rotations halfway along their geodesic).
-    """
-    Gam1, Kap1, Rgp1, dx1, Gm, Km, Rgpm, dxm, Nm, Mm, xm, Rm, rel, th, E, f, mom = work
-    _strains_one(Rp, xp, N, dNe, G0e, K0e, Gam1, Kap1, Rgp1, dx1)
-    _midpoint_nodes(x0e, R0e, xp, Rp, xm, Rm, rel, th, E)
-    _strains_one(Rm, xm, N, dNe, G0e, K0e, Gm, Km, Rgpm, dxm)
-    n_gp = N.shape[0]
-    for g in range(n_gp):
-        for c in range(3):
-            Nm[g, c] = CN[c] * 0.5 * (G0s[g, c] + Gam1[g, c])
-            Mm[g, c] = CM[c] * 0.5 * (K0s[g, c] + Kap1[g, c])
-    _forces_one(Rgpm, dxm, Nm, Mm, wje, dNe, N, f, mom)
-    for i in range(3):
-        for c in range(3):
-            out[6 * i + c] = f[i, c]
-            out[6 * i + 3 + c] = mom[i, c]
-
-
-@njit(cache=True)
 def _spun(h, c, Re, a, E, spin, out):
     """Write ``exp(h e_c) Re[a]`` into ``out`` (node a turned by the spatial spin h e_c)."""
     spin[0] = 0.0

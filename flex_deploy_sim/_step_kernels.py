@@ -25,7 +25,8 @@ import math
 from numba import njit
 import numpy as np
 
-from flex_deploy_sim._kernels import _exp, _forces_one, _log, _strains_psi
+from flex_deploy_sim._kernels import _exp, _forces_one, _midpoint_rotation
+from flex_deploy_sim._kernels import _relative_rotation, _strains_psi
 from flex_deploy_sim._kernels import averaged_tangent, tangent
 from flex_deploy_sim.compiled_model import CompiledModel
 
@@ -74,14 +75,6 @@ def _matmul(A, B, out):
     for i in range(3):
         for j in range(3):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-
-
-@njit(cache=True)
-def _tmatmul(A, B, out):
-    """Write ``A^T B`` into ``out`` (3, 3)."""
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = A[0, i] * B[0, j] + A[1, i] * B[1, j] + A[2, i] * B[2, j]
 
 
 @njit(cache=True)
@@ -239,8 +232,7 @@ def _evaluate(mc, s0, step, wk, tmp):
                     vm[p, c] = 2.0 / dt * (zx[p, c] - x0[p, c]) - v0[p, c]
                     am[p, c] = (vm[p, c] - v0[p, c]) / dt
         if mc.rot_free[p]:
-            _tmatmul(R0[p], zR[p], rel)
-            _log(rel, th)
+            _relative_rotation(R0[p], zR[p], rel, th)
             for c in range(3):
                 if trap:
                     Am[p, c] = 4.0 / dt ** 2 * (th[c] - dt * W0[p, c]) - A0[p, c]
@@ -441,8 +433,7 @@ def _psi_rows(R, p_mid, nodes, psi, rel, th):
             psi[1, 1] = 0.0
             psi[1, 2] = 0.0
             continue
-        _tmatmul(Rr, R[nodes[i]], rel)
-        _log(rel, th)
+        _relative_rotation(Rr, R[nodes[i]], rel, th)
         psi[i, 0] = th[0]
         psi[i, 1] = th[1]
         psi[i, 2] = th[2]
@@ -455,12 +446,7 @@ def _mid_rotations(R0, R1, out):
     E = np.empty((3, 3))
     th = np.empty(3)
     for p in range(R0.shape[0]):
-        _tmatmul(R0[p], R1[p], rel)
-        _log(rel, th)
-        for c in range(3):
-            th[c] *= 0.5
-        _exp(th, E)
-        _matmul(R0[p], E, out[p])
+        _midpoint_rotation(R0[p], R1[p], out[p], rel, th, E)
 
 
 @njit(cache=True)
@@ -499,7 +485,6 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
             p = nodes[i]
             for a in range(3):
                 xe[i, a] = x1[p, a]
-                xm[i, a] = 0.5 * (x0[p, a] + x1[p, a])
         _psi_rows(R1, pm, nodes, psi, rel, th)
         _strains_psi(R1[pm], psi, xe, N, mc.dN_ds[e], mc.Gamma0[e], mc.K0[e], Gam1[e],
                      Kap1[e], Rg1, dx1)
@@ -510,6 +495,10 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
                     Mm[g, c] = mc.C_M[e, c] * Kap1[e, g, c]
             _forces_one(Rg1, dx1, Nm, Mm, mc.wj[e], mc.dN_ds[e], N, f, mom)
         else:
+            for i in range(3):
+                p = nodes[i]
+                for a in range(3):
+                    xm[i, a] = 0.5 * (x0[p, a] + x1[p, a])
             _psi_rows(R_mid, pm, nodes, psi, rel, th)
             _strains_psi(R_mid[pm], psi, xm, N, mc.dN_ds[e], mc.Gamma0[e], mc.K0[e], Gm, Km,
                          Rgm, dxm)
@@ -585,12 +574,7 @@ def _element_turns(mc, R0, R1, trap, R_end, R_mid):
         if trap:
             R_mid[e, :, :] = R1[p]
         else:
-            _tmatmul(R0[p], R1[p], rel)
-            _log(rel, th)
-            for c in range(3):
-                th[c] *= 0.5
-            _exp(th, E)
-            _matmul(R0[p], E, R_mid[e])
+            _midpoint_rotation(R0[p], R1[p], R_mid[e], rel, th, E)
 
 
 @njit(cache=True)
@@ -901,8 +885,7 @@ def _distance(mc, x0, R0, zx, zR):
             for c in range(3):
                 s += (zx[p, c] - x0[p, c]) ** 2
         if mc.rot_free[p]:
-            _tmatmul(R0[p], zR[p], rel)
-            _log(rel, th)
+            _relative_rotation(R0[p], zR[p], rel, th)
             s += (th[0] ** 2 + th[1] ** 2 + th[2] ** 2) * mc.L * mc.L
     return math.sqrt(s)
 
@@ -967,8 +950,7 @@ def _turn(mc, R0, R1):
     """Return ``log(R0[0]^T R1[0]) . deploy_axis`` [rad]."""
     rel = np.empty((3, 3))
     th = np.empty(3)
-    _tmatmul(R0[0], R1[0], rel)
-    _log(rel, th)
+    _relative_rotation(R0[0], R1[0], rel, th)
     a = mc.deploy_axis
     return th[0] * a[0] + th[1] * a[1] + th[2] * a[2]
 

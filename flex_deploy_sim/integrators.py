@@ -186,6 +186,7 @@ class Stepper:
             self._mc_fields = tuple(self._mc)
             self._hist = np.zeros(self._mc.max_iterations + 2)
             self._no_scales = np.zeros(0)
+            self._no_strains = _no_strains(self._mc)
         self.reset()
 
     def _compiled_model(self):
@@ -494,7 +495,7 @@ class Stepper:
         e_R = dyn.radial_direction(sc.orbit, t_eval) if mc.gg else _ZERO3
         strains = s0.strains
         if strains is None:
-            strains = _no_strains(mc)
+            strains = self._no_strains
         state0 = (s0.x, s0.R, s0.v, s0.W, s0.a, s0.A, strains.Gamma, strains.K)
         step = (float(dt), float(t_eval), th, th_d, th_dd, hub_motion, scales, e_R)
         reuse = self.settings.tangent_reuse

@@ -11,8 +11,10 @@ import pytest
 import scipy.linalg as sla
 
 from flex_deploy_sim import _step_kernels as sk
+from flex_deploy_sim import beam, dynamics
 from flex_deploy_sim import integrators
 from flex_deploy_sim.integrators import half_bandwidth, Stepper
+from flex_deploy_sim.rotations import exp_so3
 from flex_deploy_sim.simulation import Simulation
 
 # Every feature of the step: schemes, hub fixed / free / prescribed, hinges, clamp offsets,
@@ -160,8 +162,6 @@ def test_turned_element_tangents_are_exact_for_a_rigid_turn():
     x, R = np.array(sim.state.x), np.array(sim.state.R)
     rng = np.random.default_rng(3)
     x += 1e-3 * rng.standard_normal(x.shape)        # strained, so K has geometric terms
-    from flex_deploy_sim import beam, dynamics
-    from flex_deploy_sim.rotations import exp_so3
     K = beam.tangent(model.ref, x[el], R[el])
     Q = exp_so3(np.array([0.4, -1.3, 2.2]))
     x_t = x @ Q.T + np.array([1.0, -2.0, 0.5])
@@ -170,3 +170,27 @@ def test_turned_element_tangents_are_exact_for_a_rigid_turn():
     R_then, R_now = R[el[:, 1]], R_t[el[:, 1]]
     turned = dynamics.turn_element_tangents(K, R_then, R_then, R_now, R_now)
     assert np.abs(turned - K_t).max() <= 1e-7 * np.abs(K_t).max()
+
+
+def test_second_order_predictor_saves_newton_iterations():
+    """``second_order`` predicts ``x + dt v + dt^2/2 a`` (1e-14) and saves iterations.
+
+    On the spin-up it needs under 0.8 of the report's predictor's Newton iterations, for the
+    same tip deflection (1e-6 relative, the Newton tolerance).
+    """
+    runs = {}
+    for predictor in ('report', 'second_order'):
+        sim = Simulation('spinup_kane', {'solver.predictor': predictor, 'duration': 1.0})
+        its = 0
+        while not sim.finished:
+            sim.advance()
+            its += sim.last_report.iterations
+        runs[predictor] = (its, sim.observe().tip_deflection)
+    assert runs['second_order'][0] < 0.8 * runs['report'][0]
+    tip = runs['report'][1]
+    assert abs(runs['second_order'][1] - tip) <= 1e-6 * abs(tip)
+    slow = Stepper(sim.model, sim.scenario.solver, compiled=False)
+    s0, dt = sim.state, sim.dt
+    x, R = slow._predict(s0, dt)
+    assert np.abs(x - (s0.x + dt * s0.v + 0.5 * dt ** 2 * s0.a)).max() <= 1e-14
+    assert np.abs(R - s0.R @ exp_so3(dt * s0.W + 0.5 * dt ** 2 * s0.A)).max() <= 1e-14
