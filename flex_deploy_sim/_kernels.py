@@ -596,3 +596,269 @@ def log_many(R):
     for k in range(n):
         _log(R[k], out[k])
     return out
+
+
+@njit(cache=True)
+def _closed_form_one(Rm, R1, dxm, dx1, nm, mm, C_Ne, C_Me, wje, dNe, N, half, spin, Ke,
+                     Kmid):
+    """Write the closed-form element tangent (18, 18) into ``Ke`` (``closed_form_blocks``).
+
+    Per Gauss point: ``Rm``, ``dxm``, ``nm``, ``mm`` the rotation, x' and spatial stress
+    resultants of the geometry the forces act through; ``R1``, ``dx1`` the rotation and x'
+    of the state whose strains give the stress; ``half`` the factor of the strain change
+    (1 plain, 0.5 for the midpoint forces). ``spin`` (3, 3, 3): per node, the spin of the
+    force geometry per unit end spin, divided by ``half`` (the identity for the plain
+    forces); ``Kmid`` (18, 3, 3) a work array for the columns it multiplies.
+    """
+    n_gp = N.shape[0]
+    cN = np.empty((3, 3))
+    cM = np.empty((3, 3))
+    A = np.empty((3, 3))
+    B = np.empty((3, 3))
+    D = np.empty((3, 3))
+    Dm = np.empty((3, 3))
+    for i in range(18):
+        for j in range(18):
+            Ke[i, j] = 0.0
+        for j in range(3):
+            for k in range(3):
+                Kmid[i, j, k] = 0.0
+    for g in range(n_gp):
+        for a in range(3):
+            for b in range(3):
+                sn = 0.0
+                sm = 0.0
+                for c in range(3):
+                    sn += Rm[g, a, c] * C_Ne[c] * R1[g, b, c]
+                    sm += Rm[g, a, c] * C_Me[c] * R1[g, b, c]
+                cN[a, b] = half * sn
+                cM[a, b] = half * sm
+        d0, d1, d2 = dx1[g, 0], dx1[g, 1], dx1[g, 2]
+        e0, e1, e2 = dxm[g, 0], dxm[g, 1], dxm[g, 2]
+        n0, n1, n2 = half * nm[g, 0], half * nm[g, 1], half * nm[g, 2]
+        m0, m1, m2 = half * mm[g, 0], half * mm[g, 1], half * mm[g, 2]
+        # End spin: A = cN skew(x1') (force), D = -skew(xm') A (its moment). The spin of
+        # the force geometry: -skew(n) (force) and skew(xm') skew(n) (its moment).
+        # B = skew(n) - skew(xm') cN: the moment per stretch.
+        for a in range(3):
+            c0, c1, c2 = cN[a, 0], cN[a, 1], cN[a, 2]
+            A[a, 0] = c1 * d2 - c2 * d1
+            A[a, 1] = c2 * d0 - c0 * d2
+            A[a, 2] = c0 * d1 - c1 * d0
+        for b in range(3):
+            c0, c1, c2 = cN[0, b], cN[1, b], cN[2, b]
+            B[0, b] = -(e1 * c2 - e2 * c1)
+            B[1, b] = -(e2 * c0 - e0 * c2)
+            B[2, b] = -(e0 * c1 - e1 * c0)
+            a0, a1, a2 = A[0, b], A[1, b], A[2, b]
+            D[0, b] = -(e1 * a2 - e2 * a1)
+            D[1, b] = -(e2 * a0 - e0 * a2)
+            D[2, b] = -(e0 * a1 - e1 * a0)
+        B[0, 1] -= n2
+        B[0, 2] += n1
+        B[1, 0] += n2
+        B[1, 2] -= n0
+        B[2, 0] -= n1
+        B[2, 1] += n0
+        # skew(xm') skew(n) = n xm'^T - (xm'.n) I
+        en = e0 * n0 + e1 * n1 + e2 * n2
+        Dm[0, 0], Dm[0, 1], Dm[0, 2] = n0 * e0 - en, n0 * e1, n0 * e2
+        Dm[1, 0], Dm[1, 1], Dm[1, 2] = n1 * e0, n1 * e1 - en, n1 * e2
+        Dm[2, 0], Dm[2, 1], Dm[2, 2] = n2 * e0, n2 * e1, n2 * e2 - en
+        w = wje[g]
+        for i in range(3):
+            for j in range(3):
+                wa = w * dNe[g, i] * dNe[g, j]
+                wb = w * dNe[g, i] * N[g, j]
+                wc = w * N[g, i] * dNe[g, j]
+                wd = w * N[g, i] * N[g, j]
+                r = 6 * i
+                s = 6 * j
+                for p in range(3):
+                    for q in range(3):
+                        Ke[r + p, s + q] += wa * cN[p, q]
+                        Ke[r + p, s + 3 + q] += wb * A[p, q]
+                        Ke[r + 3 + p, s + q] += wc * B[p, q]
+                        Ke[r + 3 + p, s + 3 + q] += wa * cM[p, q] + wd * D[p, q]
+                        Kmid[r + 3 + p, j, q] += wd * Dm[p, q]
+                # -N_i' N_j skew(n) on the force rows, -N_i' N_j skew(m) on the moment rows.
+                Kmid[r, j, 1] += wb * n2
+                Kmid[r, j, 2] -= wb * n1
+                Kmid[r + 1, j, 0] -= wb * n2
+                Kmid[r + 1, j, 2] += wb * n0
+                Kmid[r + 2, j, 0] += wb * n1
+                Kmid[r + 2, j, 1] -= wb * n0
+                Kmid[r + 3, j, 1] += wb * m2
+                Kmid[r + 3, j, 2] -= wb * m1
+                Kmid[r + 4, j, 0] -= wb * m2
+                Kmid[r + 4, j, 2] += wb * m0
+                Kmid[r + 5, j, 0] += wb * m1
+                Kmid[r + 5, j, 1] -= wb * m0
+    for i in range(18):
+        for j in range(3):
+            for q in range(3):
+                Ke[i, 6 * j + 3 + q] += (Kmid[i, j, 0] * spin[j, 0, q]
+                                         + Kmid[i, j, 1] * spin[j, 1, q]
+                                         + Kmid[i, j, 2] * spin[j, 2, q])
+
+
+@njit(cache=True)
+def _midpoint_spin(R0i, R1i, Rmi, out, rel, phi):
+    """Write twice the spin of ``Rmi = R0 exp(log(R0^T R1)/2)`` per unit spin of ``R1i``.
+
+    A spatial spin ``eps`` of R1 changes ``phi = log(R0^T R1)`` by ``J_l^-1(phi) R0^T eps``
+    and turns the midpoint by ``Rm J_r(phi/2) dphi / 2``: ``out = Rm J_r(phi/2)
+    J_l^-1(phi) R0^T`` (``I + O(|phi|^2)``); ``rel`` (3, 3), ``phi`` (3,) work arrays.
+    """
+    _relative_rotation(R0i, R1i, rel, phi)
+    a = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
+    _, cosc, sinc3 = _coefficients(0.5 * a)
+    a2 = a * a
+    if a < _SMALL_CUBIC:
+        c2 = 1.0 / 12.0 + a2 / 720.0 + a2 * a2 / 30240.0
+    else:
+        c2 = (1.0 - 0.5 * a * math.sin(a) / (1.0 - math.cos(a))) / a2
+    # J_r(phi/2) = I - cosc S/2 + sinc3 S^2/4; J_l^-1(phi) = I - S/2 + c2 S^2; both are
+    # polynomials in S = skew(phi), so their product is I + k1 S + k2 S^2 (S^3 = -a^2 S).
+    p1 = -0.5 * cosc
+    p2 = 0.25 * sinc3
+    # (I + p1 S + p2 S^2)(I - S/2 + c2 S^2) = I + (p1 - 1/2) S + (p2 + c2 - p1/2) S^2
+    #   + (p1 c2 - p2/2) S^3 + p2 c2 S^4, with S^3 = -a^2 S and S^4 = -a^2 S^2.
+    k1 = p1 - 0.5 - a2 * (p1 * c2 - 0.5 * p2)
+    k2 = p2 + c2 - 0.5 * p1 - a2 * p2 * c2
+    S = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            rel[i, j] = k2 * phi[i] * phi[j]
+        rel[i, i] += 1.0 - k2 * a2
+    rel[0, 1] -= k1 * phi[2]
+    rel[0, 2] += k1 * phi[1]
+    rel[1, 0] += k1 * phi[2]
+    rel[1, 2] -= k1 * phi[0]
+    rel[2, 0] -= k1 * phi[1]
+    rel[2, 1] += k1 * phi[0]
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                s += Rmi[i, k] * rel[k, j]
+            S[i, j] = s
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                s += S[i, k] * R0i[j, k]
+            out[i, j] = s
+
+
+@njit(cache=True)
+def _resultants(Rg, C_Ne, C_Me, G, Kp, G_other, K_other, nm, mm):
+    """Spatial ``n = Rg C_N Gamma``, ``m = Rg C_M K`` into ``nm``, ``mm`` (n_gp, 3).
+
+    With ``G_other``, ``K_other`` of the shape of ``G`` (not size 0) the strains are the
+    averages ``(G + G_other) / 2``, ``(K + K_other) / 2`` (the midpoint forces).
+    """
+    avg = G_other.shape[0] > 0
+    for g in range(G.shape[0]):
+        for a in range(3):
+            sn = 0.0
+            sm = 0.0
+            for c in range(3):
+                gc = 0.5 * (G[g, c] + G_other[g, c]) if avg else G[g, c]
+                kc = 0.5 * (Kp[g, c] + K_other[g, c]) if avg else Kp[g, c]
+                sn += Rg[g, a, c] * C_Ne[c] * gc
+                sm += Rg[g, a, c] * C_Me[c] * kc
+            nm[g, a] = sn
+            mm[g, a] = sm
+
+
+@njit(cache=True)
+def closed_form_tangent(x, R, C_N, C_M, N, dN_ds, Gamma0, K0, wj):
+    """Return the closed-form element tangents (n_el, 18, 18) of the internal forces.
+
+    The linearisation of ``f_a = int N_a' n``, ``m_a = int (N_a' m - N_a x' x n)`` with
+    the interpolated spin ``delta theta(s) = sum N_a delta theta_a`` (module docstring of
+    ``beam``): material part ``c = R C R^T`` plus the geometric stiffness of the stress
+    resultants (Simo & Vu-Quoc 1986, section 5, in the spatial form). The forces' rotation
+    field is Crisfield-Jelenic's, whose exact variation ``tangent`` (the difference
+    tangent) includes: the two agree to round-off on elements without relative rotation,
+    and elsewhere differ by an error falling with the element length squared
+    (``beam.closed_form_tangent``). Arguments as ``tangent`` without the steps.
+    """
+    n_el = x.shape[0]
+    n_gp = N.shape[0]
+    K = np.empty((n_el, 18, 18))
+    Gam = np.empty((n_gp, 3))
+    Kap = np.empty((n_gp, 3))
+    Rgp = np.empty((n_gp, 3, 3))
+    dx = np.empty((n_gp, 3))
+    nm = np.empty((n_gp, 3))
+    mm = np.empty((n_gp, 3))
+    psi = np.empty((3, 3))
+    rel = np.empty((3, 3))
+    tmp = np.empty(3)
+    none = np.empty((0, 3))
+    Kmid = np.empty((18, 3, 3))
+    spin = np.zeros((3, 3, 3))
+    for i in range(3):
+        for c in range(3):
+            spin[i, c, c] = 1.0
+    for e in range(n_el):
+        Re = R[e]
+        Rr = Re[1]
+        for i in range(3):
+            _relative_row(Rr, Re, i, rel, tmp, psi, i)
+        _strains_psi(Rr, psi, x[e], N, dN_ds[e], Gamma0[e], K0[e], Gam, Kap, Rgp, dx)
+        _resultants(Rgp, C_N[e], C_M[e], Gam, Kap, none, none, nm, mm)
+        _closed_form_one(Rgp, Rgp, dx, dx, nm, mm, C_N[e], C_M[e], wj[e], dN_ds[e], N, 1.0,
+                         spin, K[e], Kmid)
+    return K
+
+
+@njit(cache=True)
+def closed_form_averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, Gamma0, K0,
+                                 wj):
+    """Return the closed-form tangents (n_el, 18, 18) of the midpoint internal forces.
+
+    The forces act through the midpoint geometry with the average of the start strains
+    ``G0s``, ``K0s`` and the end strains; their derivative with respect to the end state,
+    as ``closed_form_tangent``, with the strain change halved and the midpoint geometry
+    turning with the end's spin as the geodesic midpoint does (``_midpoint_spin``).
+    Arguments as ``averaged_tangent``.
+    """
+    n_el = x0.shape[0]
+    n_gp = N.shape[0]
+    K = np.empty((n_el, 18, 18))
+    Gam = np.empty((n_gp, 3))
+    Kap = np.empty((n_gp, 3))
+    Rg1 = np.empty((n_gp, 3, 3))
+    dx1 = np.empty((n_gp, 3))
+    Rgm = np.empty((n_gp, 3, 3))
+    dxm = np.empty((n_gp, 3))
+    nm = np.empty((n_gp, 3))
+    mm = np.empty((n_gp, 3))
+    xm = np.empty((3, 3))
+    Rm = np.empty((3, 3, 3))
+    psi = np.empty((3, 3))
+    rel = np.empty((3, 3))
+    th = np.empty(3)
+    E = np.empty((3, 3))
+    Kmid = np.empty((18, 3, 3))
+    spin = np.empty((3, 3, 3))
+    for e in range(n_el):
+        R1e = R1[e]
+        Rr = R1e[1]
+        for i in range(3):
+            _relative_row(Rr, R1e, i, rel, th, psi, i)
+        _strains_psi(Rr, psi, x1[e], N, dN_ds[e], Gamma0[e], K0[e], Gam, Kap, Rg1, dx1)
+        _midpoint_nodes(x0[e], R0[e], x1[e], R1e, xm, Rm, rel, th, E)
+        Rr = Rm[1]
+        for i in range(3):
+            _relative_row(Rr, Rm, i, rel, th, psi, i)
+        _geometry_psi(Rr, psi, xm, N, dN_ds[e], Rgm, dxm, E, th)
+        _resultants(Rgm, C_N[e], C_M[e], Gam, Kap, G0s[e], K0s[e], nm, mm)
+        for i in range(3):
+            _midpoint_spin(R0[e, i], R1e[i], Rm[i], spin[i], rel, th)
+        _closed_form_one(Rgm, Rg1, dxm, dx1, nm, mm, C_N[e], C_M[e], wj[e], dN_ds[e], N, 0.5,
+                         spin, K[e], Kmid)
+    return K

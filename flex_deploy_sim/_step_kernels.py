@@ -28,6 +28,7 @@ import numpy as np
 from flex_deploy_sim._kernels import _exp, _forces_one, _midpoint_rotation
 from flex_deploy_sim._kernels import _relative_rotation, _strains_psi
 from flex_deploy_sim._kernels import averaged_tangent, tangent
+from flex_deploy_sim._kernels import closed_form_averaged_tangent, closed_form_tangent
 from flex_deploy_sim.compiled_model import CompiledModel
 
 # The constants of flex_deploy_sim.newton (the loops must behave the same).
@@ -643,9 +644,17 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
         _rotate_kept(mc, R0, R1, trap, kept_Ke, kept_R, Ke)
     else:
         _gather(mc, x1, R1, xe1, Re1)
-        if trap:
+        if trap and mc.closed_form:
+            Ke[:, :, :] = closed_form_tangent(xe1, Re1, mc.C_N, mc.C_M, mc.N, mc.dN_ds,
+                                              mc.Gamma0, mc.K0, mc.wj)
+        elif trap:
             Ke[:, :, :] = tangent(xe1, Re1, mc.C_N, mc.C_M, mc.N, mc.dN_ds, mc.Gamma0, mc.K0,
                                   mc.wj, mc.hx, mc.hth)
+        elif mc.closed_form:
+            _gather(mc, x0, R0, xe0, Re0)
+            Ke[:, :, :] = closed_form_averaged_tangent(xe0, Re0, xe1, Re1, G0s, K0s, mc.C_N,
+                                                       mc.C_M, mc.N, mc.dN_ds, mc.Gamma0,
+                                                       mc.K0, mc.wj)
         else:
             _gather(mc, x0, R0, xe0, Re0)
             Ke[:, :, :] = averaged_tangent(xe0, Re0, xe1, Re1, G0s, K0s, mc.C_N, mc.C_M, mc.N,
@@ -1064,7 +1073,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
         else:
             ok = _factor_at(mc, s0, step, wk, buf, own, False)
             n_fresh += 1
-            if mc.tangent_reuse > 0:
+            if mc.tangent_reuse > 0 or mc.once_per_step:
                 have_kept = True
                 kept_ok = ok
             _solve_into(mc, own, ok, wk[15], dz)

@@ -51,6 +51,7 @@ from flex_deploy_sim.rotations import cross
 from flex_deploy_sim.rotations import dexp_so3
 from flex_deploy_sim.rotations import exp_so3
 from flex_deploy_sim.rotations import log_so3
+from flex_deploy_sim.rotations import skew
 
 
 _G2 = 1.0 / np.sqrt(3.0)
@@ -330,6 +331,89 @@ def tangent_numpy(ref, x, R):
     r_minus = stacked_residual(big, *perturb(x_big, R_big, -du)).reshape(18, n_el, 18)
     d = (r_plus - r_minus) / (2.0 * h.T[:, :, None])             # (k, e, row)
     return np.transpose(d, (1, 2, 0))
+
+
+def closed_form_tangent(ref, x, R):
+    """Return the closed-form element tangents (n_el, 18, 18), as :func:`tangent` lays out.
+
+    The linearisation of the nodal forces (module docstring) with the interpolated spin:
+    material part ``R C R^T`` plus the geometric stiffness of the stress resultants (Simo &
+    Vu-Quoc 1986, section 5, spatial form). The forces' rotation field is Crisfield-
+    Jelenic's, whose exact variation differs from the interpolated spin by terms of second
+    order in the relative rotations within an element: the two tangents agree exactly
+    (round-off) on elements without relative rotation and to 1.3e-3 relative on a strongly
+    bent 8-element beam, the error falling with the element length squared
+    (``test_closed_form_tangent.py``).
+    Newton converges with it in as many iterations as with the difference tangent on the
+    bundled cases (README, "Performance"), for a tenth of the work. Compiled kernel
+    (``_kernels.closed_form_tangent``) when numba is installed, else numpy.
+    """
+    if _kernels is None:
+        return closed_form_tangent_numpy(ref, x, R)
+    c = np.ascontiguousarray
+    n_el = x.shape[0]
+    wj = c(ref.weights[None, :] * ref.jac)
+    return _kernels.closed_form_tangent(
+        c(x, dtype=float), c(R, dtype=float), c(np.broadcast_to(ref.C_N, (n_el, 3))),
+        c(np.broadcast_to(ref.C_M, (n_el, 3))), ref.N, ref.dN_ds, ref.Gamma0, ref.K0, wj)
+
+
+def closed_form_tangent_numpy(ref, x, R):
+    """Return :func:`closed_form_tangent` in numpy (the reference version)."""
+    st = strains_numpy(ref, x, R)
+    n_el = x.shape[0]
+    C_N = np.broadcast_to(ref.C_N, (n_el, 3))[:, None, :]
+    C_M = np.broadcast_to(ref.C_M, (n_el, 3))[:, None, :]
+    n = np.einsum('egab,egb->ega', st.R_gp, C_N * st.Gamma)
+    m = np.einsum('egab,egb->ega', st.R_gp, C_M * st.K)
+    return closed_form_blocks(ref, st.R_gp, st.R_gp, st.dx_ds, st.dx_ds, n, m, 1.0)
+
+
+def closed_form_blocks(ref, R_m, R_1, dx_m, dx_1, n, m, half, spin=None):
+    """Return the closed-form tangents (n_el, 18, 18) from Gauss-point quantities.
+
+    The forces act through the geometry ``R_m``, ``dx_m`` (n_el, n_gp, ...) with the spatial
+    resultants ``n``, ``m``; the stress comes from ``half`` times the strains of the state
+    ``R_1``, ``dx_1`` being differentiated (``half`` = 1: the plain forces, where both
+    states are one; 0.5: the midpoint forces, whose geometry moves by half the end's
+    increment). Per Gauss point, with ``c_N = half R_m C_N R_1^T`` (``c_M`` alike), ``X``
+    the skew matrix of x' and ``S_n``, ``S_m`` those of ``half n``, ``half m``:
+    ``df_i = sum_j N_i' (N_j' c_N dx_j + N_j A dth_j)`` with ``A = c_N X_1 - S_n``, and
+    ``dm_i = sum_j [N_i N_j' B dx_j + (N_i' N_j' c_M - N_i' N_j S_m - N_i N_j X_m A) dth_j]``
+    with ``B = S_n - X_m c_N``; the terms of the geometry's own spin (``S_n``, ``S_m`` in
+    the spin columns and ``X_m S_n``) act through ``spin`` (n_el, 3 nodes, 3, 3): the
+    geometry's nodal spin per unit end spin divided by ``half`` (None: the identity).
+    """
+    n_el = R_m.shape[0]
+    C_N = np.broadcast_to(ref.C_N, (n_el, 3))
+    C_M = np.broadcast_to(ref.C_M, (n_el, 3))
+    cN = half * np.einsum('egac,ec,egbc->egab', R_m, C_N, R_1)
+    cM = half * np.einsum('egac,ec,egbc->egab', R_m, C_M, R_1)
+    X1 = skew(dx_1)
+    Xm = skew(dx_m)
+    Sn = skew(half * n)
+    Sm = skew(half * m)
+    A = cN @ X1
+    B = Sn - Xm @ cN
+    D = -Xm @ A
+    wj = ref.weights[None, :] * ref.jac
+    dN = ref.dN_ds
+    Nf = np.broadcast_to(ref.N, dN.shape)
+    K = np.zeros((n_el, 3, 6, 3, 6))
+    K[:, :, :3, :, :3] = np.einsum('eg,egi,egj,egpq->eipjq', wj, dN, dN, cN)
+    K[:, :, :3, :, 3:] = np.einsum('eg,egi,egj,egpq->eipjq', wj, dN, Nf, A)
+    K[:, :, 3:, :, :3] = np.einsum('eg,egi,egj,egpq->eipjq', wj, Nf, dN, B)
+    K[:, :, 3:, :, 3:] = (np.einsum('eg,egi,egj,egpq->eipjq', wj, dN, dN, cM)
+                          + np.einsum('eg,egi,egj,egpq->eipjq', wj, Nf, Nf, D))
+    # The geometry's own spin.
+    mid = np.zeros((n_el, 3, 6, 3, 3))
+    mid[:, :, :3] = -np.einsum('eg,egi,egj,egpq->eipjq', wj, dN, Nf, Sn)
+    mid[:, :, 3:] = (np.einsum('eg,egi,egj,egpq->eipjq', wj, Nf, Nf, Xm @ Sn)
+                     - np.einsum('eg,egi,egj,egpq->eipjq', wj, dN, Nf, Sm))
+    if spin is not None:
+        mid = np.einsum('eipjk,ejkq->eipjq', mid, spin)
+    K[:, :, :, :, 3:] += mid
+    return K.reshape(n_el, 18, 18)
 
 
 def mass_matrix(ref):

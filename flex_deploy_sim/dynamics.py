@@ -17,7 +17,7 @@ import scipy.sparse as sp
 from flex_deploy_sim import beam
 from flex_deploy_sim.jit import kernels
 from flex_deploy_sim.model import rigid_chain
-from flex_deploy_sim.rotations import cross, exp_so3, log_so3, skew
+from flex_deploy_sim.rotations import cross, dexp_inv_so3, dexp_so3, exp_so3, log_so3, skew
 
 I3 = np.eye(3)
 
@@ -238,6 +238,55 @@ def averaged_tangent(model, strains0, x0, R0, x1, R1):
         c(np.broadcast_to(ref.C_N, (el.shape[0], 3))),
         c(np.broadcast_to(ref.C_M, (el.shape[0], 3))), ref.N, ref.dN_ds, ref.Gamma0,
         ref.K0, wj, beam.FD_STEP_TRANSLATION * ref.length, beam.FD_STEP_ROTATION)
+
+
+def closed_form_averaged_tangent(model, strains0, x0, R0, x1, R1):
+    """Return the closed-form element tangents (n_el, 18, 18) of the midpoint forces.
+
+    ``beam.closed_form_blocks`` with the midpoint geometry and the averaged strains: the
+    strain change is halved and the midpoint geometry turns by half the end's spin (exact
+    to first order in the rotation over the step; ``beam.closed_form_tangent`` says how
+    close it is to the exact derivative). Compiled (``_kernels``) when numba is installed.
+    """
+    el = model.elements
+    ref = model.ref
+    c = np.ascontiguousarray
+    if kernels is not None:
+        wj = c(ref.weights[None, :] * ref.jac)
+        return kernels.closed_form_averaged_tangent(
+            c(x0[el]), c(R0[el]), c(x1[el]), c(R1[el]), c(strains0.Gamma), c(strains0.K),
+            c(np.broadcast_to(ref.C_N, (el.shape[0], 3))),
+            c(np.broadcast_to(ref.C_M, (el.shape[0], 3))), ref.N, ref.dN_ds, ref.Gamma0,
+            ref.K0, wj)
+    return closed_form_averaged_tangent_numpy(model, strains0, x0, R0, x1, R1)
+
+
+def closed_form_averaged_tangent_numpy(model, strains0, x0, R0, x1, R1):
+    """Return ``closed_form_averaged_tangent`` in numpy (the reference version)."""
+    el = model.elements
+    ref = model.ref
+    x0e, R0e, x1e, R1e = x0[el], R0[el], x1[el], R1[el]
+    s1 = beam.strains_numpy(ref, x1e, R1e)
+    sm = beam.strains_numpy(ref, 0.5 * (x0e + x1e), mid_rotation(R0e, R1e))
+    N_mat = _c(ref.C_N) * 0.5 * (strains0.Gamma + s1.Gamma)
+    M_mat = _c(ref.C_M) * 0.5 * (strains0.K + s1.K)
+    n = np.einsum('egab,egb->ega', sm.R_gp, N_mat)
+    m = np.einsum('egab,egb->ega', sm.R_gp, M_mat)
+    return beam.closed_form_blocks(ref, sm.R_gp, s1.R_gp, sm.dx_ds, s1.dx_ds, n, m, 0.5,
+                                   midpoint_spin(R0e, R1e))
+
+
+def midpoint_spin(R0, R1):
+    """Return twice the spin of the geodesic midpoint per unit spin of ``R1`` (..., 3, 3).
+
+    ``R_m = R0 exp(phi / 2)``, ``phi = log(R0^T R1)``: a spatial spin ``eps`` of R1 turns
+    ``R_m`` by ``R_m J_r(phi / 2) J_l^-1(phi) R0^T eps / 2`` (``J_l = dexp_so3``,
+    ``J_r(x) = J_l(x)^T``); ``I + O(|phi|^2)``.
+    """
+    phi = log_so3(np.swapaxes(R0, -1, -2) @ R1)
+    Rm = R0 @ exp_so3(0.5 * phi)
+    J_r = np.swapaxes(dexp_so3(0.5 * phi), -1, -2)
+    return Rm @ J_r @ dexp_inv_so3(phi) @ np.swapaxes(R0, -1, -2)
 
 
 def turn_element_tangents(K_e, R_end_then, R_mid_then, R_end, R_mid):

@@ -255,7 +255,9 @@ class Stepper:
             hub_R0=c(model.R0[0], dtype=float), hub_axis=c(model.hub_axis_B, dtype=float),
             deploy_axis=c(model.deploy_axis_B, dtype=float),
             elem_red=c(index[model.master[model.elements]].reshape(n_el, 18), dtype=np.int64),
-            elem_direct=c(self._direct_elements(), dtype=bool))
+            elem_direct=c(self._direct_elements(), dtype=bool),
+            closed_form=st.element_tangent == 'closed_form',
+            once_per_step=st.tangent_refresh == 'step')
 
     def _direct_elements(self):
         """Per element: True when the map T is the identity on its nodes' masters."""
@@ -270,6 +272,7 @@ class Stepper:
         self._factor = None
         self._factor_dt = None
         self._factor_age = 0
+        self._step_factor = None
         self.n_factorisations = 0
         if self.compiled:
             n, kl = self.model.n_free, self._mc.kl
@@ -371,12 +374,16 @@ class Stepper:
                 self._refresh = False
             return -self._factor(ev.r), False
         self._refresh = False
+        if self._step_factor is not None:
+            return -self._step_factor(ev.r), False
         return self._solve_fresh(s0, z, ev, dt), True
 
     def _solve_fresh(self, s0, z, ev, dt):
         """Solve with a tangent built at ``ev`` (kept for later steps if reuse is on)."""
         factor = self._factorise(s0, ev, dt)
         self.n_factorisations += 1
+        if self.settings.tangent_refresh == 'step':
+            self._step_factor = factor
         if self.settings.tangent_reuse:
             self._factor, self._factor_dt, self._factor_age = factor, dt, 0
         return -factor(ev.r)
@@ -410,10 +417,13 @@ class Stepper:
             K_e = dyn.turn_element_tangents(self._kept_K_e, *self._kept_R,
                                             *self._element_turns(s0, d['R']))
         else:
+            closed = self.settings.element_tangent == 'closed_form'
             if self.scheme == 'trapezoidal':
-                K_e = beam.tangent(model.ref, d['x'][el], d['R'][el])
+                fn = beam.closed_form_tangent if closed else beam.tangent
+                K_e = fn(model.ref, d['x'][el], d['R'][el])
             else:
-                K_e = dyn.averaged_tangent(model, s0.strains, s0.x, s0.R, d['x'], d['R'])
+                fn = dyn.closed_form_averaged_tangent if closed else dyn.averaged_tangent
+                K_e = fn(model, s0.strains, s0.x, s0.R, d['x'], d['R'])
             if self.settings.tangent_reuse:
                 self._kept_K_e = K_e
                 self._kept_R = self._element_turns(s0, d['R'])
@@ -527,6 +537,7 @@ class Stepper:
             return self._try_compiled(s0, dt, inputs)
         st = self.settings
         self._refresh = True
+        self._step_factor = None
         res = newton_solve(
             evaluate=lambda z: self._evaluate(s0, z, dt, inputs),
             solve=lambda z, ev: self._solve(s0, z, ev, dt),

@@ -41,6 +41,8 @@ INITIAL_RATES = ('lvlh', 'inertial')
 SCHEMES = ('trapezoidal', 'midpoint')
 CONVERGENCE_TESTS = ('residual', 'increment')
 PREDICTORS = ('auto', 'report', 'second_order', 'constant')
+ELEMENT_TANGENTS = ('difference', 'closed_form')
+TANGENT_REFRESHES = ('iteration', 'step')
 
 NODES_PER_ELEMENT_ADDED = 2
 """Each 3-node element adds two nodes to a bar: a bar of n elements has 2 n + 1 nodes."""
@@ -63,7 +65,7 @@ _ORBIT_KEYS = ('altitude', 'mu', 'earth_radius', 'initial_direction', 'initial_r
                'gravity_gradient')
 _SOLVER_KEYS = ('scheme', 'dt', 'convergence', 'residual_tol', 'increment_tol',
                 'max_iterations', 'max_step_cuts', 'predictor', 'rotary_inertia',
-                'tangent_reuse')
+                'tangent_reuse', 'tangent_refresh', 'element_tangent')
 
 _E1 = (1.0, 0.0, 0.0)
 _E3 = (0.0, 0.0, 1.0)
@@ -330,6 +332,8 @@ class SolverSettings:
     predictor: str
     rotary_inertia: bool
     tangent_reuse: int
+    tangent_refresh: str
+    element_tangent: str
 
     def to_dict(self):
         """Return the scenario mapping."""
@@ -666,7 +670,9 @@ def _solver(data, source):
         max_step_cuts=f.int('max_step_cuts', 4, ge=0),
         predictor=f.enum('predictor', PREDICTORS, 'auto'),
         rotary_inertia=f.bool('rotary_inertia', True),
-        tangent_reuse=f.int('tangent_reuse', 0, ge=0))
+        tangent_reuse=f.int('tangent_reuse', 0, ge=0),
+        tangent_refresh=f.enum('tangent_refresh', TANGENT_REFRESHES, 'iteration'),
+        element_tangent=f.enum('element_tangent', ELEMENT_TANGENTS, 'closed_form'))
 
 
 def _validate(data, source, default_name):

@@ -19,7 +19,7 @@ from flex_deploy_sim.simulation import Simulation
 
 # Every feature of the step: schemes, hub fixed / free / prescribed, hinges, clamp offsets,
 # the rigid chain, loads in frames N and B, gravity gradient, no hub, both convergence
-# tests, the kept tangent.
+# tests, the kept tangent, the closed-form element tangent, one tangent per step.
 CASES = [
     ('case1_2bar_L1_iratio5', {}, 12),
     ('case1_2bar_L1_iratio5', {'solver.scheme': 'trapezoidal'}, 12),
@@ -34,6 +34,13 @@ CASES = [
     ('flying_spaghetti', {}, 8),
     ('flying_spaghetti', {'solver.predictor': 'constant'}, 4),
     ('spinup_kane', {'solver.predictor': 'report'}, 4),
+    ('case1_2bar_L1_iratio5', {'solver.element_tangent': 'closed_form',
+                               'solver.tangent_refresh': 'step'}, 12),
+    ('spinup_kane', {'solver.element_tangent': 'closed_form',
+                     'solver.tangent_refresh': 'step'}, 12),
+    ('case2_2bar_L1_mratio02', {'solver.scheme': 'trapezoidal',
+                                'solver.element_tangent': 'closed_form'}, 8),
+    ('flying_spaghetti', {'solver.tangent_refresh': 'step'}, 8),
 ]
 
 
