@@ -706,11 +706,20 @@ def _closed_form_one(Rm, R1, dxm, dx1, nm, mm, C_Ne, C_Me, wje, dNe, N, half, sp
 def _midpoint_spin(R0i, R1i, Rmi, out, rel, phi):
     """Write twice the spin of ``Rmi = R0 exp(log(R0^T R1)/2)`` per unit spin of ``R1i``.
 
-    A spatial spin ``eps`` of R1 changes ``phi = log(R0^T R1)`` by ``J_l^-1(phi) R0^T eps``
-    and turns the midpoint by ``Rm J_r(phi/2) dphi / 2``: ``out = Rm J_r(phi/2)
-    J_l^-1(phi) R0^T`` (``I + O(|phi|^2)``); ``rel`` (3, 3), ``phi`` (3,) work arrays.
+    ``rel`` (3, 3), ``phi`` (3,) work arrays; see ``_midpoint_spin_of``.
     """
     _relative_rotation(R0i, R1i, rel, phi)
+    _midpoint_spin_of(phi, R0i, Rmi, out, rel)
+
+
+@njit(cache=True)
+def _midpoint_spin_of(phi, R0i, Rmi, out, rel):
+    """Write twice the spin of the midpoint ``Rmi = R0 exp(phi/2)`` per unit spin of R1.
+
+    ``phi = log(R0^T R1)``. A spatial spin ``eps`` of R1 changes phi by ``J_l^-1(phi) R0^T
+    eps`` and turns the midpoint by ``Rm J_r(phi/2) dphi / 2``: ``out = Rm J_r(phi/2)
+    J_l^-1(phi) R0^T`` (``I + O(|phi|^2)``); ``rel`` (3, 3) is a work array.
+    """
     a = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
     _, cosc, sinc3 = _coefficients(0.5 * a)
     a2 = a * a
@@ -718,15 +727,12 @@ def _midpoint_spin(R0i, R1i, Rmi, out, rel, phi):
         c2 = 1.0 / 12.0 + a2 / 720.0 + a2 * a2 / 30240.0
     else:
         c2 = (1.0 - 0.5 * a * math.sin(a) / (1.0 - math.cos(a))) / a2
-    # J_r(phi/2) = I - cosc S/2 + sinc3 S^2/4; J_l^-1(phi) = I - S/2 + c2 S^2; both are
-    # polynomials in S = skew(phi), so their product is I + k1 S + k2 S^2 (S^3 = -a^2 S).
+    # J_r(phi/2) = I + p1 S + p2 S^2 and J_l^-1(phi) = I - S/2 + c2 S^2 with S = skew(phi);
+    # their product is I + k1 S + k2 S^2, as S^3 = -a^2 S and S^4 = -a^2 S^2.
     p1 = -0.5 * cosc
     p2 = 0.25 * sinc3
-    # (I + p1 S + p2 S^2)(I - S/2 + c2 S^2) = I + (p1 - 1/2) S + (p2 + c2 - p1/2) S^2
-    #   + (p1 c2 - p2/2) S^3 + p2 c2 S^4, with S^3 = -a^2 S and S^4 = -a^2 S^2.
     k1 = p1 - 0.5 - a2 * (p1 * c2 - 0.5 * p2)
     k2 = p2 + c2 - 0.5 * p1 - a2 * p2 * c2
-    S = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
             rel[i, j] = k2 * phi[i] * phi[j]
@@ -738,17 +744,11 @@ def _midpoint_spin(R0i, R1i, Rmi, out, rel, phi):
     rel[2, 0] -= k1 * phi[1]
     rel[2, 1] += k1 * phi[0]
     for i in range(3):
+        r0 = Rmi[i, 0] * rel[0, 0] + Rmi[i, 1] * rel[1, 0] + Rmi[i, 2] * rel[2, 0]
+        r1 = Rmi[i, 0] * rel[0, 1] + Rmi[i, 1] * rel[1, 1] + Rmi[i, 2] * rel[2, 1]
+        r2 = Rmi[i, 0] * rel[0, 2] + Rmi[i, 1] * rel[1, 2] + Rmi[i, 2] * rel[2, 2]
         for j in range(3):
-            s = 0.0
-            for k in range(3):
-                s += Rmi[i, k] * rel[k, j]
-            S[i, j] = s
-    for i in range(3):
-        for j in range(3):
-            s = 0.0
-            for k in range(3):
-                s += S[i, k] * R0i[j, k]
-            out[i, j] = s
+            out[i, j] = r0 * R0i[j, 0] + r1 * R0i[j, 1] + r2 * R0i[j, 2]
 
 
 @njit(cache=True)
@@ -773,6 +773,48 @@ def _resultants(Rg, C_Ne, C_Me, G, Kp, G_other, K_other, nm, mm):
 
 
 @njit(cache=True)
+def closed_form_from_geometry(Rgm, dxm, Rg1, dx1, Gam1, Kap1, G0s, K0s, spin, elements, C_N,
+                              C_M, N, dN_ds, wj, half, K):
+    """Write the closed-form element tangents into ``K`` (n_el, 18, 18) from Gauss points.
+
+    ``Rgm``, ``dxm`` (n_el, n_gp, ...): the force geometry; ``Rg1``, ``dx1``, ``Gam1``,
+    ``Kap1``: the end state's rotation, x' and strains; ``G0s``, ``K0s`` the start strains,
+    averaged with the end's when ``half`` is 0.5 (the midpoint forces); ``spin`` (P, 3, 3)
+    per node the force geometry's spin per unit end spin divided by ``half``, gathered
+    with ``elements`` (n_el, 3).
+    """
+    n_gp = N.shape[0]
+    nm = np.empty((n_gp, 3))
+    mm = np.empty((n_gp, 3))
+    Kmid = np.empty((18, 3, 3))
+    spin_e = np.empty((3, 3, 3))
+    none = np.empty((0, 3))
+    for e in range(elements.shape[0]):
+        for i in range(3):
+            spin_e[i, :, :] = spin[elements[e, i]]
+        if half == 1.0:
+            _resultants(Rgm[e], C_N[e], C_M[e], Gam1[e], Kap1[e], none, none, nm, mm)
+        else:
+            _resultants(Rgm[e], C_N[e], C_M[e], Gam1[e], Kap1[e], G0s[e], K0s[e], nm, mm)
+        _closed_form_one(Rgm[e], Rg1[e], dxm[e], dx1[e], nm, mm, C_N[e], C_M[e], wj[e],
+                         dN_ds[e], N, half, spin_e, K[e], Kmid)
+
+
+@njit(cache=True)
+def _end_geometry(x, R, N, dN_ds, Gamma0, K0, Gam, Kap, Rg, dx):
+    """Strains, Gauss-point rotations and x' of elements ``x``, ``R`` into the outputs."""
+    psi = np.empty((3, 3))
+    rel = np.empty((3, 3))
+    tmp = np.empty(3)
+    for e in range(x.shape[0]):
+        Re = R[e]
+        for i in range(3):
+            _relative_row(Re[1], Re, i, rel, tmp, psi, i)
+        _strains_psi(Re[1], psi, x[e], N, dN_ds[e], Gamma0[e], K0[e], Gam[e], Kap[e], Rg[e],
+                     dx[e])
+
+
+@njit(cache=True)
 def closed_form_tangent(x, R, C_N, C_M, N, dN_ds, Gamma0, K0, wj):
     """Return the closed-form element tangents (n_el, 18, 18) of the internal forces.
 
@@ -787,31 +829,19 @@ def closed_form_tangent(x, R, C_N, C_M, N, dN_ds, Gamma0, K0, wj):
     """
     n_el = x.shape[0]
     n_gp = N.shape[0]
-    K = np.empty((n_el, 18, 18))
-    Gam = np.empty((n_gp, 3))
-    Kap = np.empty((n_gp, 3))
-    Rgp = np.empty((n_gp, 3, 3))
-    dx = np.empty((n_gp, 3))
-    nm = np.empty((n_gp, 3))
-    mm = np.empty((n_gp, 3))
-    psi = np.empty((3, 3))
-    rel = np.empty((3, 3))
-    tmp = np.empty(3)
-    none = np.empty((0, 3))
-    Kmid = np.empty((18, 3, 3))
-    spin = np.zeros((3, 3, 3))
-    for i in range(3):
+    Gam = np.empty((n_el, n_gp, 3))
+    Kap = np.empty((n_el, n_gp, 3))
+    Rg = np.empty((n_el, n_gp, 3, 3))
+    dx = np.empty((n_el, n_gp, 3))
+    _end_geometry(x, R, N, dN_ds, Gamma0, K0, Gam, Kap, Rg, dx)
+    spin = np.zeros((3 * n_el, 3, 3))
+    for p in range(3 * n_el):
         for c in range(3):
-            spin[i, c, c] = 1.0
-    for e in range(n_el):
-        Re = R[e]
-        Rr = Re[1]
-        for i in range(3):
-            _relative_row(Rr, Re, i, rel, tmp, psi, i)
-        _strains_psi(Rr, psi, x[e], N, dN_ds[e], Gamma0[e], K0[e], Gam, Kap, Rgp, dx)
-        _resultants(Rgp, C_N[e], C_M[e], Gam, Kap, none, none, nm, mm)
-        _closed_form_one(Rgp, Rgp, dx, dx, nm, mm, C_N[e], C_M[e], wj[e], dN_ds[e], N, 1.0,
-                         spin, K[e], Kmid)
+            spin[p, c, c] = 1.0
+    elements = np.arange(3 * n_el).reshape(n_el, 3)
+    K = np.empty((n_el, 18, 18))
+    closed_form_from_geometry(Rg, dx, Rg, dx, Gam, Kap, Gam, Kap, spin, elements, C_N, C_M,
+                              N, dN_ds, wj, 1.0, K)
     return K
 
 
@@ -828,37 +858,28 @@ def closed_form_averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, G
     """
     n_el = x0.shape[0]
     n_gp = N.shape[0]
-    K = np.empty((n_el, 18, 18))
-    Gam = np.empty((n_gp, 3))
-    Kap = np.empty((n_gp, 3))
-    Rg1 = np.empty((n_gp, 3, 3))
-    dx1 = np.empty((n_gp, 3))
-    Rgm = np.empty((n_gp, 3, 3))
-    dxm = np.empty((n_gp, 3))
-    nm = np.empty((n_gp, 3))
-    mm = np.empty((n_gp, 3))
+    Gam = np.empty((n_el, n_gp, 3))
+    Kap = np.empty((n_el, n_gp, 3))
+    Rg1 = np.empty((n_el, n_gp, 3, 3))
+    dx1 = np.empty((n_el, n_gp, 3))
+    _end_geometry(x1, R1, N, dN_ds, Gamma0, K0, Gam, Kap, Rg1, dx1)
+    Rgm = np.empty((n_el, n_gp, 3, 3))
+    dxm = np.empty((n_el, n_gp, 3))
     xm = np.empty((3, 3))
     Rm = np.empty((3, 3, 3))
     psi = np.empty((3, 3))
     rel = np.empty((3, 3))
     th = np.empty(3)
     E = np.empty((3, 3))
-    Kmid = np.empty((18, 3, 3))
-    spin = np.empty((3, 3, 3))
+    spin = np.empty((3 * n_el, 3, 3))
     for e in range(n_el):
-        R1e = R1[e]
-        Rr = R1e[1]
+        _midpoint_nodes(x0[e], R0[e], x1[e], R1[e], xm, Rm, rel, th, E)
         for i in range(3):
-            _relative_row(Rr, R1e, i, rel, th, psi, i)
-        _strains_psi(Rr, psi, x1[e], N, dN_ds[e], Gamma0[e], K0[e], Gam, Kap, Rg1, dx1)
-        _midpoint_nodes(x0[e], R0[e], x1[e], R1e, xm, Rm, rel, th, E)
-        Rr = Rm[1]
-        for i in range(3):
-            _relative_row(Rr, Rm, i, rel, th, psi, i)
-        _geometry_psi(Rr, psi, xm, N, dN_ds[e], Rgm, dxm, E, th)
-        _resultants(Rgm, C_N[e], C_M[e], Gam, Kap, G0s[e], K0s[e], nm, mm)
-        for i in range(3):
-            _midpoint_spin(R0[e, i], R1e[i], Rm[i], spin[i], rel, th)
-        _closed_form_one(Rgm, Rg1, dxm, dx1, nm, mm, C_N[e], C_M[e], wj[e], dN_ds[e], N, 0.5,
-                         spin, K[e], Kmid)
+            _relative_row(Rm[1], Rm, i, rel, th, psi, i)
+            _midpoint_spin(R0[e, i], R1[e, i], Rm[i], spin[3 * e + i], rel, th)
+        _geometry_psi(Rm[1], psi, xm, N, dN_ds[e], Rgm[e], dxm[e], E, th)
+    elements = np.arange(3 * n_el).reshape(n_el, 3)
+    K = np.empty((n_el, 18, 18))
+    closed_form_from_geometry(Rgm, dxm, Rg1, dx1, Gam, Kap, G0s, K0s, spin, elements, C_N,
+                              C_M, N, dN_ds, wj, 0.5, K)
     return K

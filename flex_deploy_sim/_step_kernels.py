@@ -26,9 +26,8 @@ from numba import njit
 import numpy as np
 
 from flex_deploy_sim._kernels import _exp, _forces_one, _midpoint_rotation
-from flex_deploy_sim._kernels import _relative_rotation, _strains_psi
-from flex_deploy_sim._kernels import averaged_tangent, tangent
-from flex_deploy_sim._kernels import closed_form_averaged_tangent, closed_form_tangent
+from flex_deploy_sim._kernels import _midpoint_spin_of, _relative_rotation, _strains_psi
+from flex_deploy_sim._kernels import averaged_tangent, closed_form_from_geometry, tangent
 from flex_deploy_sim.compiled_model import CompiledModel
 
 # The constants of flex_deploy_sim.newton (the loops must behave the same).
@@ -108,10 +107,17 @@ def band_factor(ab, n, kl, mult, piv):
     Storage: entry (i, j) of the n x n matrix, ``|i - j| <= kl``, at ``ab[i, j - i + kl]``;
     ``ab`` has ``3 kl + 1`` columns, the last ``kl`` hold the fill-in of the row swaps.
     After the call ``ab`` holds U, ``mult[k, i]`` the multiplier of row ``k + 1 + i`` at
-    column k and ``piv[k]`` the row swapped with row k (as LAPACK's ``dgbtrf``: the
-    elimination is the product of the elementary steps, L is never permuted back).
+    column k, ``piv[0, k]`` the row swapped with row k (as LAPACK's ``dgbtrf``: the
+    elimination is the product of the elementary steps, L is never permuted back) and
+    ``piv[1, k]`` the last column of U's row k that can be nonzero. Why: a row reaches
+    ``2 kl`` past the diagonal only after swaps with rows that far below; here swaps are
+    with rows a few below, so the elimination skips the columns that stay zero (the
+    same arithmetic on the nonzero ones: the factors are the same to the last bit).
     """
     w = 2 * kl
+    ext = piv[1]
+    for i in range(n):
+        ext[i] = min(i + kl, n - 1)
     for k in range(n):
         last = min(k + kl, n - 1)
         p = k
@@ -121,15 +127,19 @@ def band_factor(ab, n, kl, mult, piv):
             if v > best:
                 best = v
                 p = i
-        piv[k] = p
+        piv[0, k] = p
         if best == 0.0 or not math.isfinite(best):
             return False
-        jmax = min(k + w, n - 1)
         if p != k:
+            jmax = min(max(ext[k], ext[p]), k + w)
             for j in range(k, jmax + 1):
                 tmp = ab[k, j - k + kl]
                 ab[k, j - k + kl] = ab[p, j - p + kl]
                 ab[p, j - p + kl] = tmp
+            e = ext[k]
+            ext[k] = jmax
+            ext[p] = max(e, ext[p])
+        jmax = ext[k]
         pivot = ab[k, kl]
         for i in range(k + 1, last + 1):
             li = ab[i, k - i + kl] / pivot
@@ -138,6 +148,8 @@ def band_factor(ab, n, kl, mult, piv):
             if li != 0.0:
                 for j in range(k + 1, jmax + 1):
                     ab[i, j - i + kl] -= li * ab[k, j - k + kl]
+                if ext[i] < jmax:
+                    ext[i] = jmax
     return True
 
 
@@ -147,7 +159,7 @@ def band_solve(ab, n, kl, mult, piv, b, out):
     for i in range(n):
         out[i] = b[i]
     for k in range(n):
-        p = piv[k]
+        p = piv[0, k]
         if p != k:
             tmp = out[k]
             out[k] = out[p]
@@ -155,10 +167,9 @@ def band_solve(ab, n, kl, mult, piv, b, out):
         last = min(k + kl, n - 1)
         for i in range(k + 1, last + 1):
             out[i] -= mult[k, i - k - 1] * out[k]
-    w = 2 * kl
     for k in range(n - 1, -1, -1):
         s = out[k]
-        for j in range(k + 1, min(k + w, n - 1) + 1):
+        for j in range(k + 1, piv[1, k] + 1):
             s -= ab[k, j - k + kl] * out[j]
         out[k] = s / ab[k, kl]
 
@@ -176,7 +187,13 @@ def _make_work(P, n_el, n_gp, n_free):
             np.empty((P, 3)),                                  # 12: x_arm
             np.zeros((n_el, n_gp, 3)), np.zeros((n_el, n_gp, 3)),  # 13, 14: Gamma1, K1
             np.empty(n_free),                                  # 15: r
-            np.empty(2))                                       # 16: [norm r, scale]
+            np.empty(2),                                       # 16: [norm r, scale]
+            # 17-20: per element and Gauss point, the end rotation and x', the force
+            # geometry's (the end's for the trapezoidal rule); 21, 22: the nodes' midpoint
+            # rotations and their rotation over the step (the closed-form tangent's).
+            np.empty((n_el, n_gp, 3, 3)), np.empty((n_el, n_gp, 3)),
+            np.empty((n_el, n_gp, 3, 3)), np.empty((n_el, n_gp, 3)),
+            np.empty((P, 3, 3)), np.empty((P, 3)))
 
 
 @njit(cache=True)
@@ -206,8 +223,10 @@ def _evaluate(mc, s0, step, wk, tmp):
     """
     x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0 = s0
     dt, t_eval, d_map, dd_map, ddd_map, Q_map, WQ, AQ, Rh, Wh, Ah, load_scale, e_R = step
-    zx, zR, x1, R1, v1, W1, a1, A1, arm, r_x, r_m, m_in, x_arm, Gam1, Kap1, r, norms = wk
-    vm, Wm, am, Am, f_in, f_int, f_ext, m_int, m_ext, R_ev, Mx, F = tmp
+    zx, zR, x1, R1, v1, W1, a1, A1, arm, r_x, r_m, m_in, x_arm = wk[:13]
+    r, norms = wk[15], wk[16]
+    R_ev = wk[21]
+    vm, Wm, am, Am, f_in, f_int, f_ext, m_int, m_ext, _, Mx, F = tmp
     P = x0.shape[0]
     trap = mc.scheme == 0
     th = np.empty(3)
@@ -234,6 +253,8 @@ def _evaluate(mc, s0, step, wk, tmp):
                     am[p, c] = (vm[p, c] - v0[p, c]) / dt
         if mc.rot_free[p]:
             _relative_rotation(R0[p], zR[p], rel, th)
+            for c in range(3):
+                wk[22][p, c] = th[c]
             for c in range(3):
                 if trap:
                     Am[p, c] = 4.0 / dt ** 2 * (th[c] - dt * W0[p, c]) - A0[p, c]
@@ -313,7 +334,12 @@ def _evaluate(mc, s0, step, wk, tmp):
                 m_in[p, c] = (g3[c] - H0[p, c]) / dt
     # Internal forces; the midpoint rotations (midpoint scheme) serve them and the loads.
     if not trap and (mc.elastic or mc.has_loads or mc.gg):
-        _mid_rotations(R0, R1, R_ev)
+        # A node that is its own master and turns with it has R1 = z: its log(R0^T R1)
+        # is the master rates' one.
+        known = np.empty(P, dtype=np.bool_)
+        for p in range(P):
+            known[p] = mc.rot_free[p] and mc.master[p] == p and _is_identity(Q_map[p])
+        _mid_rotations(R0, R1, R_ev, wk[22], known)
     f_int[:, :] = 0.0
     m_int[:, :] = 0.0
     if mc.elastic:
@@ -441,13 +467,35 @@ def _psi_rows(R, p_mid, nodes, psi, rel, th):
 
 
 @njit(cache=True)
-def _mid_rotations(R0, R1, out):
-    """Write each node's rotation halfway along its geodesic, ``R0 exp(log(R0^T R1)/2)``."""
+def _is_identity(Q):
+    """True when the 3x3 ``Q`` is exactly the identity."""
+    for i in range(3):
+        for j in range(3):
+            if Q[i, j] != (1.0 if i == j else 0.0):
+                return False
+    return True
+
+
+@njit(cache=True)
+def _mid_rotations(R0, R1, out, phi, known):
+    """Write each node's rotation halfway along its geodesic, ``R0 exp(log(R0^T R1)/2)``.
+
+    ``phi`` (P, 3) holds ``log(R0^T R1)`` where ``known`` and receives it elsewhere.
+    """
     rel = np.empty((3, 3))
     E = np.empty((3, 3))
     th = np.empty(3)
     for p in range(R0.shape[0]):
+        if known[p]:
+            for c in range(3):
+                th[c] = 0.5 * phi[p, c]
+            _exp(th, E)
+            _matmul(R0[p], E, out[p])
+            continue
         _midpoint_rotation(R0[p], R1[p], out[p], rel, th, E)
+        phi[p, 0] = 2.0 * th[0]
+        phi[p, 1] = 2.0 * th[1]
+        phi[p, 2] = 2.0 * th[2]
 
 
 @njit(cache=True)
@@ -467,12 +515,8 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
     xe = np.empty((3, 3))
     xm = np.empty((3, 3))
     psi = np.empty((3, 3))
-    Rg1 = np.empty((n_gp, 3, 3))
-    dx1 = np.empty((n_gp, 3))
     Gm = np.empty((n_gp, 3))
     Km = np.empty((n_gp, 3))
-    Rgm = np.empty((n_gp, 3, 3))
-    dxm = np.empty((n_gp, 3))
     Nm = np.empty((n_gp, 3))
     Mm = np.empty((n_gp, 3))
     rel = np.empty((3, 3))
@@ -480,6 +524,8 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
     f = np.empty((3, 3))
     mom = np.empty((3, 3))
     for e in range(el.shape[0]):
+        Rg1, dx1 = wk[17][e], wk[18][e]
+        Rgm, dxm = wk[19][e], wk[20][e]
         nodes = el[e]
         pm = nodes[1]
         for i in range(3):
@@ -494,6 +540,8 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
                 for c in range(3):
                     Nm[g, c] = mc.C_N[e, c] * Gam1[e, g, c]
                     Mm[g, c] = mc.C_M[e, c] * Kap1[e, g, c]
+            Rgm[:, :, :] = Rg1
+            dxm[:, :] = dx1
             _forces_one(Rg1, dx1, Nm, Mm, mc.wj[e], mc.dN_ds[e], N, f, mom)
         else:
             for i in range(3):
@@ -517,14 +565,18 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
 
 # -- the reduced tangent -----------------------------------------------------------------------
 @njit(cache=True)
-def _add_block(mc, arm, p, q, B, ab, kl, C):
+def _add_block(maps, arm, p, q, B, ab, kl, C):
     """Add the physical 6x6 block ``B`` at nodes (p, q) as ``T_p^T B T_q`` into ``ab``.
 
     ``T_p`` maps the master's increments onto node p's: ``dx_p = dx_m - skew(arm_p) dth_m``,
-    ``dth_p = dth_m``; rows carry the residual weights. ``C`` (6, 6) is a work array.
+    ``dth_p = dth_m``; rows carry the residual weights. ``maps`` = (``mc.master``,
+    ``mc.dof_index``, ``mc.res_weights``): the model's named tuple itself would be copied
+    into every call, with its 40 arrays' reference counts (0.5 us a call here).
+    ``C`` (6, 6) is a work array.
     """
-    mp = mc.master[p]
-    mq = mc.master[q]
+    master, dof_index, res_weights = maps
+    mp = master[p]
+    mq = master[q]
     for i in range(6):
         for j in range(6):
             C[i, j] = B[i, j]
@@ -546,12 +598,12 @@ def _add_block(mc, arm, p, q, B, ab, kl, C):
             C[4, j] += a2 * c0 - a0 * c2
             C[5, j] += a0 * c1 - a1 * c0
     for i in range(6):
-        ri = mc.dof_index[mp, i]
+        ri = dof_index[mp, i]
         if ri < 0:
             continue
-        wi = mc.res_weights[ri]
+        wi = res_weights[ri]
         for j in range(6):
-            cj = mc.dof_index[mq, j]
+            cj = dof_index[mq, j]
             if cj < 0:
                 continue
             ab[ri, cj - ri + kl] += wi * C[i, j]
@@ -643,25 +695,34 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
     elif turned:
         _rotate_kept(mc, R0, R1, trap, kept_Ke, kept_R, Ke)
     else:
-        _gather(mc, x1, R1, xe1, Re1)
-        if trap and mc.closed_form:
-            Ke[:, :, :] = closed_form_tangent(xe1, Re1, mc.C_N, mc.C_M, mc.N, mc.dN_ds,
-                                              mc.Gamma0, mc.K0, mc.wj)
+        if mc.closed_form:
+            # From the geometry and strains the evaluation at wk kept.
+            spin = np.empty((x1.shape[0], 3, 3))
+            if trap:
+                for p in range(spin.shape[0]):
+                    for i in range(3):
+                        for j in range(3):
+                            spin[p, i, j] = 1.0 if i == j else 0.0
+            else:
+                rel = np.empty((3, 3))
+                for p in range(spin.shape[0]):
+                    _midpoint_spin_of(wk[22][p], R0[p], wk[21][p], spin[p], rel)
+            closed_form_from_geometry(wk[19], wk[20], wk[17], wk[18], wk[13], wk[14], G0s,
+                                      K0s, spin, el, mc.C_N, mc.C_M, mc.N, mc.dN_ds, mc.wj,
+                                      1.0 if trap else 0.5, Ke)
         elif trap:
+            _gather(mc, x1, R1, xe1, Re1)
             Ke[:, :, :] = tangent(xe1, Re1, mc.C_N, mc.C_M, mc.N, mc.dN_ds, mc.Gamma0, mc.K0,
                                   mc.wj, mc.hx, mc.hth)
-        elif mc.closed_form:
-            _gather(mc, x0, R0, xe0, Re0)
-            Ke[:, :, :] = closed_form_averaged_tangent(xe0, Re0, xe1, Re1, G0s, K0s, mc.C_N,
-                                                       mc.C_M, mc.N, mc.dN_ds, mc.Gamma0,
-                                                       mc.K0, mc.wj)
         else:
+            _gather(mc, x1, R1, xe1, Re1)
             _gather(mc, x0, R0, xe0, Re0)
             Ke[:, :, :] = averaged_tangent(xe0, Re0, xe1, Re1, G0s, K0s, mc.C_N, mc.C_M, mc.N,
                                            mc.dN_ds, mc.Gamma0, mc.K0, mc.wj, mc.hx, mc.hth)
         if mc.tangent_reuse > 0:
             kept_Ke[:, :, :] = Ke
             _element_turns(mc, R0, R1, trap, kept_R[0], kept_R[1])
+    maps = (mc.master, mc.dof_index, mc.res_weights)
     G = np.zeros((3, 3))
     if mc.gg:
         n2 = mc.mean_motion ** 2
@@ -707,7 +768,7 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
                     B[i, i] += c_M * m
                     for j in range(3):
                         B[i, j] += G[i, j] * m
-                _add_block(mc, arm, el[e, a], el[e, b], B, ab, kl, C)
+                _add_block(maps, arm, el[e, a], el[e, b], B, ab, kl, C)
     # Rotational inertia blocks of every node, the hub's mass, the clamp-offset term.
     P = x1.shape[0]
     J = mc.J_nodes
@@ -751,7 +812,7 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
                 for j in range(3):
                     B[i, j] += G[i, j] * mc.hub_mass
         # Rotation-only blocks (and the hub's, a master) map onto the master unchanged.
-        _add_block(mc, arm, mc.master[p], mc.master[p], B, ab, kl, C)
+        _add_block(maps, arm, mc.master[p], mc.master[p], B, ab, kl, C)
     for p in range(P):
         m = mc.master[p]
         if m == p:
@@ -764,7 +825,7 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
         for i in range(3):
             for j in range(3):
                 B[3 + i, 3 + j] = c_arm * T2[i, j]
-        _add_block(mc, arm, m, m, B, ab, kl, C)
+        _add_block(maps, arm, m, m, B, ab, kl, C)
 
 
 # -- the slave maps at the step's end ---------------------------------------------------------
@@ -1034,7 +1095,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
     if mc.tangent_reuse > 0:
         own = kept
     else:
-        own = (np.empty((n, 3 * mc.kl + 1)), np.empty((n, mc.kl)), np.empty(n, np.int64),
+        own = (np.empty((n, 3 * mc.kl + 1)), np.empty((n, mc.kl)), np.empty((2, n), np.int64),
                np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)))
     dz = np.empty(n)
     iw = mc.inc_weights

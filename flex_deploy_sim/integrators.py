@@ -278,7 +278,7 @@ class Stepper:
             n, kl = self.model.n_free, self._mc.kl
             n_el = self._mc.elements.shape[0]
             self._kept = (np.zeros((n, 3 * kl + 1)), np.zeros((n, kl)),
-                          np.zeros(n, dtype=np.int64), np.zeros((n_el, 18, 18)),
+                          np.zeros((2, n), dtype=np.int64), np.zeros((n_el, 18, 18)),
                           np.zeros((2, n_el, 3, 3)))
 
     # -- master rates from master configuration -------------------------------------------

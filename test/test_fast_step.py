@@ -118,7 +118,7 @@ def test_band_lu_solves_like_lapack(n, kl):
     b = rng.standard_normal(n)
     ab = _pack(A, kl)
     mult = np.zeros((n, kl))
-    piv = np.zeros(n, dtype=np.int64)
+    piv = np.zeros((2, n), dtype=np.int64)
     assert sk.band_factor(ab, n, kl, mult, piv)
     x = np.zeros(n)
     sk.band_solve(ab, n, kl, mult, piv, b, x)
@@ -132,7 +132,7 @@ def test_band_lu_reports_a_singular_matrix():
     A = _banded(np.random.default_rng(0), 10, 2)
     A[:, 4] = 0.0
     mult = np.zeros((10, 2))
-    piv = np.zeros(10, dtype=np.int64)
+    piv = np.zeros((2, 10), dtype=np.int64)
     assert not sk.band_factor(_pack(A, 2), 10, 2, mult, piv)
 
 
