@@ -468,7 +468,7 @@ def _psi_rows(R, p_mid, nodes, psi, rel, th):
 
 @njit(cache=True)
 def _is_identity(Q):
-    """True when the 3x3 ``Q`` is exactly the identity."""
+    """Return True when the 3x3 ``Q`` is exactly the identity."""
     for i in range(3):
         for j in range(3):
             if Q[i, j] != (1.0 if i == j else 0.0):
