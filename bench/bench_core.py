@@ -72,14 +72,17 @@ def main(argv=None):
           f'Python {platform.python_version()}')
     spin_end = 2.0 if args.quick else 20.0
     case_end = 20.0 if args.quick else 200.0
-    cases = [
-        ('spin-up (Kane), 8 el, dt 0.01, midpoint', 'spinup_kane', [], spin_end),
-        ('  the same, tangent_reuse 20', 'spinup_kane', ['solver.tangent_reuse=20'],
-         spin_end),
-        ('Case 1 two bars, 4 el/bar, dt 0.1, midpoint', 'case1_2bar_L1_iratio5', [],
-         case_end),
-        ('  the same, tangent_reuse 20', 'case1_2bar_L1_iratio5',
-         ['solver.tangent_reuse=20'], case_end),
+    variants = [
+        ('  the same, tangent_refresh step', ['solver.tangent_refresh=step']),
+        ('  the same, tangent_reuse 20', ['solver.tangent_reuse=20']),
+        ('  the same, element_tangent difference', ['solver.element_tangent=difference']),
+    ]
+    cases = [('spin-up (Kane), 8 el, dt 0.01, midpoint', 'spinup_kane', [], spin_end)]
+    cases += [(label, 'spinup_kane', ov, spin_end) for label, ov in variants]
+    cases += [('Case 1 two bars, 4 el/bar, dt 0.1, midpoint', 'case1_2bar_L1_iratio5', [],
+               case_end)]
+    cases += [(label, 'case1_2bar_L1_iratio5', ov, case_end) for label, ov in variants]
+    cases += [
         ('Case 1 two bars, 4 el/bar, dt 0.1, trapezoidal', 'case1_2bar_L1_iratio5',
          ['solver.scheme=trapezoidal'], case_end),
         ('Case 1 two bars, rigid, dt 0.1', 'case1_2bar_L1_iratio5', ['model=rigid'],

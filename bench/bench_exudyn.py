@@ -25,10 +25,10 @@ exits 0.
    rotary inertia. Metric: the hub angle at t = 100 s and 200 s.
 
 Each solve is timed with ``time.perf_counter`` around the solve only (model building and
-``Assemble`` excluded; Exudyn's runs are short, so the best of ``REPEATS``); ours is timed
-around its steps (``Simulation.advance``; the observations are computed afterwards from the
-kept states), with full Newton and with ``solver.tangent_reuse: REUSE`` (modified Newton:
-the element tangents kept and turned with the elements, refactorised every step). Exudyn
+``Assemble`` excluded), the best of ``REPEATS`` runs for both codes; ours is timed around
+its steps (``Simulation.advance``; the observations are computed afterwards from the kept
+states), with each of ``MODES``: full Newton (the defaults: a new closed-form tangent at
+every iteration) and ``solver.tangent_refresh: step`` (one tangent per step). Exudyn
 records its outputs with in-memory sensors, no solution file. Exudyn's adaptive step is off, so a
 failing Newton iteration is reported as a divergence instead of being hidden by step cuts
 (with it on, the trapezoidal spin-up grinds through ever smaller steps and did not reach
@@ -61,11 +61,12 @@ CASE1 = 'case1_2bar_L1_iratio5'
 VERBOSE = 0
 REL_TOL = 1e-8
 SPIN_ABS_TOL = 1e-6
-# Our modified-Newton setting (solver.tangent_reuse) run besides full Newton.
-REUSE = 20
+# Our solver settings compared: full Newton-Raphson (the defaults: a new closed-form
+# tangent every iteration) and one tangent per step (modified Newton within the step).
+MODES = {'full Newton': {}, 'one tangent per step': {'solver.tangent_refresh': 'step'}}
 CASE1_ABS_TOL = 1e-4
 LINEAR_SOLVER = 'EigenSparse'
-REPEATS = 3  # Exudyn runs take 0.1 s: best of 3; ours run once
+REPEATS = 3  # runs take 0.1 s to 1 s: the best of 3, ours and Exudyn's alike
 
 
 def spinup_angle(t, omega_s, T):
@@ -269,15 +270,15 @@ def exudyn_case1(mods, n_elements, solver, end, abs_tol=CASE1_ABS_TOL):
     return res
 
 
-def ours(name, end, reuse=0, elements=None):
+def ours(name, end, mode='full Newton', elements=None):
     """Run our ``Simulation`` of scenario ``name`` to ``end``; return a result dict.
 
     Only the solver is timed (``Simulation.advance``, every step); the observations (hub
     angle, tip deflection) are computed afterwards from the kept states, as Exudyn's
-    sensors record theirs outside its Newton loop. ``reuse``: ``solver.tangent_reuse``;
-    ``elements``: elements per bar (None: the scenario's).
+    sensors record theirs outside its Newton loop. ``mode``: a key of ``MODES`` (solver
+    settings); ``elements``: elements per bar (None: the scenario's).
     """
-    over = {'solver.tangent_reuse': reuse}
+    over = dict(MODES[mode])
     if name == SPINUP:
         over['solver.dt'] = 0.01
     if elements is not None:
@@ -382,17 +383,18 @@ def main(argv=None):
     exu_spin, exu_case = [], []
 
     print(f'spin-up: ours (midpoint, 8 three-node elements) to {end_spin:g} s ...', flush=True)
-    ref = ours(SPINUP, end_spin)
+    ref = best_of(REPEATS, ours, SPINUP, end_spin)
     ref_tip, ref_tpk = peak(ref)
-    rows.append(row('spin-up', 'ours midpoint, 8 quadratic (3D)', ref,
+    rows.append(row('spin-up', 'ours midpoint, 8 quadratic (3D), full Newton', ref,
                     f'tip min {ref_tip:.5f} m at {ref_tpk:.2f} s'))
-    fast = ours(SPINUP, end_spin, REUSE)
-    tip, tpk = peak(fast)
-    rows.append(row('spin-up', f'ours midpoint, tangent_reuse {REUSE}', fast,
-                    f'tip min {tip:.5f} m at {tpk:.2f} s '
-                    f'({100 * (tip - ref_tip) / abs(ref_tip):+.4f} %)'))
-    ours_per = {'full Newton': ref['wall'] / ref['steps'],
-                f'tangent_reuse {REUSE}': fast['wall'] / fast['steps']}
+    ours_per = {'full Newton': ref['wall'] / ref['steps']}
+    for mode in list(MODES)[1:]:
+        res = best_of(REPEATS, ours, SPINUP, end_spin, mode)
+        tip, tpk = peak(res)
+        rows.append(row('spin-up', f'ours midpoint, {mode}', res,
+                        f'tip min {tip:.5f} m at {tpk:.2f} s '
+                        f'({100 * (tip - ref_tip) / abs(ref_tip):+.4f} %)'))
+        ours_per[mode] = res['wall'] / res['steps']
     for solver, label in (('trapezoidal', 'trapezoidal'), ('genalpha:0.9', 'gen-alpha 0.9')):
         for n_el in (8, 16):
             res = best_of(REPEATS, exudyn_spinup, mods, n_el, solver, end_spin)
@@ -407,21 +409,22 @@ def main(argv=None):
 
     print(f'Case 1: ours (midpoint, 4 three-node elements per bar) to {end_case:g} s ...',
           flush=True)
-    ref = ours(CASE1, end_case)
+    ref = best_of(REPEATS, ours, CASE1, end_case)
     ref_hub = hub_at(ref, times)
 
     def hub_metric(values):
         return ', '.join(f'{v:.5f} @ {tq:g} s' for v, tq in zip(values, times))
 
-    rows.append(row('Case 1', 'ours midpoint, 4+4 quadratic (3D)', ref,
+    rows.append(row('Case 1', 'ours midpoint, 4+4 quadratic (3D), full Newton', ref,
                     'hub ' + hub_metric(ref_hub)))
-    fast = ours(CASE1, end_case, REUSE)
-    hub = hub_at(fast, times)
-    dev = ', '.join(f'{100 * (v - r) / abs(r):+.4f} %' for v, r in zip(hub, ref_hub))
-    rows.append(row('Case 1', f'ours midpoint, tangent_reuse {REUSE}', fast,
-                    f'hub {hub_metric(hub)} ({dev})'))
-    ours_per = {'full Newton': ref['wall'] / ref['steps'],
-                f'tangent_reuse {REUSE}': fast['wall'] / fast['steps']}
+    ours_per = {'full Newton': ref['wall'] / ref['steps']}
+    for mode in list(MODES)[1:]:
+        res = best_of(REPEATS, ours, CASE1, end_case, mode)
+        hub = hub_at(res, times)
+        dev = ', '.join(f'{100 * (v - r) / abs(r):+.4f} %' for v, r in zip(hub, ref_hub))
+        rows.append(row('Case 1', f'ours midpoint, {mode}', res,
+                        f'hub {hub_metric(hub)} ({dev})'))
+        ours_per[mode] = res['wall'] / res['steps']
     for solver, label in (('trapezoidal', 'trapezoidal'), ('genalpha:0.9', 'gen-alpha 0.9')):
         for n_el in (4, 8):
             res = best_of(REPEATS, exudyn_case1, mods, n_el, solver, end_case)
@@ -439,7 +442,7 @@ def main(argv=None):
     print()
     print('ratio = (our wall time per step) / (Exudyn wall time per step); > 1: ours slower')
     for case, mode, label, ratio in ratios:
-        print(f'  {case:8s} ours {mode:18s} vs Exudyn {label:24s} {ratio:8.2f}')
+        print(f'  {case:8s} ours {mode:20s} vs Exudyn {label:24s} {ratio:8.2f}')
     print()
     print('metric deviations are relative to ours; GE2D = ObjectBeamGeometricallyExact2D '
           '(2-node, linear);')
@@ -449,18 +452,17 @@ def main(argv=None):
 
 
 def matched_accuracy(exu_spin, exu_case, end_spin, end_case, times):
-    """Print, for each Exudyn run, our cheapest mesh that is at least as accurate.
+    """Print, for each Exudyn run, our cheapest run that is at least as accurate.
 
     Errors are against our converged reference (16 elements per bar; the refinement study
     of README "Verification" shows 8 and 16 agree to 5 digits): the spin-up's tip peak, and
-    the larger of the Case 1 hub-angle errors at the sampled times. Ours run with
-    ``tangent_reuse: REUSE`` on 1 to 8 elements per bar.
+    the larger of the Case 1 hub-angle errors at the sampled times. Ours run each of
+    ``MODES`` on 1 to 8 elements per bar (the best of ``REPEATS`` runs each).
     """
     print()
-    print(f'matched accuracy (ours: midpoint, tangent_reuse {REUSE}; errors against ours '
-          'with 16 elements per bar):')
-    spin_ref = peak(ours(SPINUP, end_spin, REUSE, 16))[0]
-    case_ref = hub_at(ours(CASE1, end_case, REUSE, 16), times)
+    print('matched accuracy (ours: midpoint; errors against ours with 16 elements per bar):')
+    spin_ref = peak(ours(SPINUP, end_spin, elements=16))[0]
+    case_ref = hub_at(ours(CASE1, end_case, elements=16), times)
 
     def spin_err(res):
         return abs(peak(res)[0] - spin_ref) / abs(spin_ref)
@@ -471,24 +473,27 @@ def matched_accuracy(exu_spin, exu_case, end_spin, end_case, times):
     for case, exu, err, name, meshes, end in (
             ('spin-up', exu_spin, spin_err, SPINUP, (2, 3, 4, 8), end_spin),
             ('Case 1', exu_case, case_err, CASE1, (1, 2, 4, 8), end_case)):
-        mine = [(n, ours(name, end, REUSE, n)) for n in meshes]
-        for n, res in mine:
-            print(f'  {case:8s} ours {n} el/bar: error {100 * err(res):.4f} %, '
+        mine = [(n, mode, best_of(REPEATS, ours, name, end, mode, n))
+                for n in meshes for mode in MODES]
+        for n, mode, res in mine:
+            print(f'  {case:8s} ours {n} el/bar, {mode:20s}: error {100 * err(res):.4f} %, '
                   f'{1e3 * res["wall"] / res["steps"]:.4f} ms/step')
         for label, res in exu:
             e = err(res)
             per = res['wall'] / max(res['steps'], 1)
-            ok = [(r['wall'] / r['steps'], n, err(r)) for n, r in mine if err(r) <= e]
             status = '' if res['ok'] else ' (diverged later)'
-            if not ok:
-                print(f'  {case:8s} Exudyn {label:28s} error {100 * e:.4f} %{status}: '
-                      'no mesh of ours as accurate among those run')
-                continue
-            best = min(ok)
-            print(f'  {case:8s} Exudyn {label:28s} error {100 * e:.4f} %{status}, '
-                  f'{1e3 * per:.4f} ms/step; ours {best[1]} el/bar, error '
-                  f'{100 * best[2]:.4f} %, {1e3 * best[0]:.4f} ms/step: ratio '
-                  f'{best[0] / per:.2f}')
+            for wanted in MODES:
+                ok = [(r['wall'] / r['steps'], n, err(r)) for n, mode, r in mine
+                      if mode == wanted and err(r) <= e]
+                if not ok:
+                    print(f'  {case:8s} Exudyn {label:28s} error {100 * e:.4f} %{status}: '
+                          f'no mesh of ours ({wanted}) as accurate among those run')
+                    continue
+                best = min(ok)
+                print(f'  {case:8s} Exudyn {label:28s} error {100 * e:.4f} %{status}, '
+                      f'{1e3 * per:.4f} ms/step; ours {wanted}, {best[1]} el/bar, error '
+                      f'{100 * best[2]:.4f} %, {1e3 * best[0]:.4f} ms/step: ratio '
+                      f'{best[0] / per:.2f}')
 
 
 if __name__ == '__main__':

@@ -187,7 +187,7 @@ def _make_work(P, n_el, n_gp, n_free):
             np.empty((P, 3)),                                  # 12: x_arm
             np.zeros((n_el, n_gp, 3)), np.zeros((n_el, n_gp, 3)),  # 13, 14: Gamma1, K1
             np.empty(n_free),                                  # 15: r
-            np.empty(2),                                       # 16: [norm r, scale]
+            np.empty(3),                                       # 16: [norm r, scale, at floor]
             # 17-20: per element and Gauss point, the end rotation and x', the force
             # geometry's (the end's for the trapezoidal rule); 21, 22: the nodes' midpoint
             # rotations and their rotation over the step (the closed-form tangent's).
@@ -432,6 +432,7 @@ def _evaluate(mc, s0, step, wk, tmp):
     roundoff = 4.0 * EPS * math.sqrt(max(r.shape[0], 1)) * math.sqrt(phys)
     norms[0] = rn
     norms[1] = max(terms, (mc.floor + roundoff) / tol)
+    norms[2] = 1.0 if (mc.floor + roundoff) / tol > terms else 0.0
 
 
 @njit(cache=True)
@@ -961,10 +962,11 @@ def _distance(mc, x0, R0, zx, zR):
 
 
 @njit(cache=True)
-def _predict(mc, s0, dt, zx, zR):
+def _predict(mc, s0, dt, c_ex, a_prev, A_prev, zx, zR):
     """Write the predictor into ``zx``, ``zR`` (``Stepper._predict``).
 
-    ``mc.predictor``: 0 constant, 1 the report's, 2 second order.
+    ``mc.predictor``: 0 constant, 1 the report's, 2 second order, 3 extrapolated (the new
+    acceleration ``a + c_ex (a - a_prev)``, ``Stepper._extrapolation``).
     """
     x0, R0, v0, W0, a0, A0 = s0[0], s0[1], s0[2], s0[3], s0[4], s0[5]
     P = x0.shape[0]
@@ -975,10 +977,18 @@ def _predict(mc, s0, dt, zx, zR):
     phi = np.empty(3)
     E = np.empty((3, 3))
     h = (0.25 if mc.predictor == 1 else 0.5) * dt ** 2
+    # The extrapolated acceleration over the step: the new one (midpoint scheme) or the
+    # mean of the old and new (trapezoidal rule).
+    w_new = 0.5 if mc.scheme == 0 else 1.0
     for p in range(P):
         for c in range(3):
-            zx[p, c] = x0[p, c] + dt * v0[p, c] + h * a0[p, c]
-            phi[c] = dt * W0[p, c] + h * A0[p, c]
+            ap = a0[p, c]
+            Ap = A0[p, c]
+            if mc.predictor == 3:
+                ap += w_new * c_ex * (a0[p, c] - a_prev[p, c])
+                Ap += w_new * c_ex * (A0[p, c] - A_prev[p, c])
+            zx[p, c] = x0[p, c] + dt * v0[p, c] + h * ap
+            phi[c] = dt * W0[p, c] + h * Ap
         _exp(phi, E)
         _matmul(R0[p], E, zR[p])
     if mc.hub_fixed:
@@ -1041,10 +1051,11 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
 
     ``s0`` = ``(x, R, v, W, a, A, Gamma, K)`` of the start (``Gamma``, ``K`` the element
     strains, zeros for the rigid model); ``step`` = ``(dt, t_eval, th, th_d, th_dd,
-    hub_motion, load_scale, e_R)``: the hinge angles, rates and accelerations and the
-    prescribed hub angle, rate and acceleration at the step's end (zeros when the hub
-    turns freely), the load factors and the orbit's radial direction at the instant where
-    the equations hold (``integrators.Stepper._try_compiled`` builds both).
+    hub_motion, load_scale, e_R, c_ex, a_prev, A_prev)``: the hinge angles, rates and
+    accelerations and the prescribed hub angle, rate and acceleration at the step's end
+    (zeros when the hub turns freely), the load factors and the orbit's radial direction
+    at the instant where the equations hold, and the extrapolated predictor's factor and
+    previous accelerations (``integrators.Stepper._try_compiled`` builds both).
 
     ``kept`` is the (band, multipliers, pivots) factor kept from earlier steps: used when
     ``use_kept`` (``solver.tangent_reuse``), and overwritten by every fresh factorisation
@@ -1061,7 +1072,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
     n_el = mc.elements.shape[0]
     n_gp = mc.N.shape[0]
     n = mc.res_weights.shape[0]
-    dt, t_eval, th, th_d, th_dd, hub_motion, load_scale, e_R = step
+    dt, t_eval, th, th_d, th_dd, hub_motion, load_scale, e_R, c_ex, a_prev, A_prev = step
     d_map, dd_map, ddd_map, Q_map, WQ, AQ = slave_maps(mc, th, th_d, th_dd)
     Rh = np.empty((3, 3))
     Wh = np.empty(3)
@@ -1099,7 +1110,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
                np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)))
     dz = np.empty(n)
     iw = mc.inc_weights
-    _predict(mc, s0, dt, wk[0], wk[1])
+    _predict(mc, s0, dt, c_ex, a_prev, A_prev, wk[0], wk[1])
     _evaluate(mc, s0, step, wk, tmp)
     n_fresh = 0
     have_kept = use_kept
@@ -1114,7 +1125,8 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
         n_hist += 1
         if not math.isfinite(rn):
             return _result(mc, FAIL_NONFINITE_RESIDUAL, it, n_fresh, wk, R0)
-        if rn <= mc.residual_tol * scale:
+        if rn <= mc.residual_tol * scale and (
+                wk[16][2] == 0.0 or it == 0 or ratio_last * ratio_last <= mc.residual_tol):
             return _result(mc, CONVERGED_RESIDUAL, it, n_fresh, wk, R0)
         if it > 0 and rn >= 0.5 * hist[n_hist - 2] and (
                 rn <= STALL_FACTOR * mc.residual_tol * scale

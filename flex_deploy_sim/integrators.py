@@ -56,6 +56,9 @@ class State:
             (inertia + internal - applied): on a slave node, the force the constraint applies.
         arm_origin: node positions (P, 3) [m] at which those residuals act.
         step_index: number of steps taken since the initial state.
+        dt_last: the step that led here [s] (0 for an initial state).
+        previous: ``(dt_last, a, A)`` of the state that step started from, or None for an
+            initial state: the ``extrapolated`` predictor's acceleration history.
     """
 
     t: float
@@ -71,6 +74,8 @@ class State:
     reaction_m: np.ndarray
     arm_origin: np.ndarray
     step_index: int = 0
+    dt_last: float = 0.0
+    previous: object = None
 
 
 @dataclass(frozen=True)
@@ -153,7 +158,7 @@ class Stepper:
         self.scheme = settings.scheme
         self.predictor = settings.predictor
         if self.predictor == 'auto':
-            self.predictor = 'report' if self.scheme == 'trapezoidal' else 'second_order'
+            self.predictor = 'report' if self.scheme == 'trapezoidal' else 'extrapolated'
         masters = model.is_master.copy()
         self.rot_free = masters.copy()
         if model.hub_rotation_prescribed:
@@ -239,7 +244,8 @@ class Stepper:
             residual_tol=float(st.residual_tol), increment_tol=float(st.increment_tol),
             increment_test=st.convergence == 'increment',
             max_iterations=int(st.max_iterations),
-            predictor=('constant', 'report', 'second_order').index(self.predictor),
+            predictor=('constant', 'report', 'second_order', 'extrapolated').index(
+                self.predictor),
             tangent_reuse=int(st.tangent_reuse), hub_fixed=bool(model.hub_translation_fixed),
             hub_prescribed=bool(model.hub_rotation_prescribed), kl=int(kl),
             rigid=bool(model.rigid), d_static=c(model.d_static, dtype=float),
@@ -355,9 +361,10 @@ class Stepper:
                        + sum(np.sum(m * m) for m in (m_in, m_int, m_ext)) / self.L ** 2)
         roundoff = 4.0 * np.finfo(float).eps * np.sqrt(max(r.size, 1)) * phys
         scale = max(terms, (self.floor + roundoff) / tol)
+        at_floor = bool((self.floor + roundoff) / tol > terms)
         data = dict(x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, arm=arm, r_x=r_x, r_m=r_m, m_in=m_in,
                     x_arm=x_arm, strains=strains1, R_master=R1m)
-        return Evaluation(r=r, scale=float(scale), data=data)
+        return Evaluation(r=r, scale=float(scale), data=data, at_floor=at_floor)
 
     def _solve(self, s0, z, ev, dt):
         """Solve with the kept tangent when ``tangent_reuse`` allows; return ``(dz, fresh)``.
@@ -472,12 +479,41 @@ class Stepper:
     def _predict(self, s0, dt):
         if self.predictor == 'constant':
             return (s0.x.copy(), s0.R.copy())
-        c = 0.25 if self.predictor == 'report' else 0.5
-        x = s0.x + dt * s0.v + c * dt ** 2 * s0.a
-        R = s0.R @ exp_so3(dt * s0.W + c * dt ** 2 * s0.A)
+        if self.predictor == 'extrapolated':
+            c, a_prev, A_prev = self._extrapolation(s0, dt)
+            a_new = s0.a + c * (s0.a - a_prev)
+            A_new = s0.A + c * (s0.A - A_prev)
+            if self.scheme == 'trapezoidal':
+                a_step = 0.5 * (s0.a + a_new)
+                A_step = 0.5 * (s0.A + A_new)
+            else:
+                a_step, A_step = a_new, A_new
+            x = s0.x + dt * s0.v + 0.5 * dt ** 2 * a_step
+            R = s0.R @ exp_so3(dt * s0.W + 0.5 * dt ** 2 * A_step)
+        else:
+            c = 0.25 if self.predictor == 'report' else 0.5
+            x = s0.x + dt * s0.v + c * dt ** 2 * s0.a
+            R = s0.R @ exp_so3(dt * s0.W + c * dt ** 2 * s0.A)
         if self.model.hub_translation_fixed:
             x[0] = s0.x[0]
         return (x, R)
+
+    def _extrapolation(self, s0, dt):
+        """Return ``(c, a_prev, A_prev)``: the new acceleration is ``a + c (a - a_prev)``.
+
+        Linear through the last two steps' accelerations, at the instants where they
+        hold: the end of a step for the trapezoidal rule (``c = dt / dt_n``), its middle
+        for the midpoint scheme (``c = (dt_n + dt) / (dt_n + dt_n-1)``). ``c = 0`` (the
+        second-order predictor) until two steps have been taken.
+        """
+        prev = s0.previous
+        if prev is None or prev[0] <= 0.0 or s0.dt_last <= 0.0:
+            return 0.0, s0.a, s0.A
+        if self.scheme == 'trapezoidal':
+            c = dt / s0.dt_last
+        else:
+            c = (s0.dt_last + dt) / (s0.dt_last + prev[0])
+        return c, prev[1], prev[2]
 
     def _distance(self, s0, z):
         x, R = z
@@ -507,7 +543,12 @@ class Stepper:
         if strains is None:
             strains = self._no_strains
         state0 = (s0.x, s0.R, s0.v, s0.W, s0.a, s0.A, strains.Gamma, strains.K)
-        step = (float(dt), float(t_eval), th, th_d, th_dd, hub_motion, scales, e_R)
+        if self.predictor == 'extrapolated':
+            c_ex, a_prev, A_prev = self._extrapolation(s0, dt)
+        else:
+            c_ex, a_prev, A_prev = 0.0, s0.a, s0.A
+        step = (float(dt), float(t_eval), th, th_d, th_dd, hub_motion, scales, e_R,
+                float(c_ex), a_prev, A_prev)
         reuse = self.settings.tangent_reuse
         use_kept = bool(reuse and self._factor is not None and self._factor_dt == dt
                         and self._factor_age <= reuse)
@@ -527,10 +568,14 @@ class Stepper:
             return None, res
         self._factor_age += 1
         strains = beam.Strains(G1, K1, None, None) if mc.elastic else None
+        # The node vectors are views of one array: freezing it freezes them all.
+        nodes.setflags(write=False)
+        R1.setflags(write=False)
         x1, v1, W1, a1, A1, r_x, r_m, x_arm = nodes
-        d = dict(x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, r_x=r_x, r_m=r_m, x_arm=x_arm,
-                 strains=strains)
-        return self._new_state(s0, dt, d, turn), res
+        return State(t=s0.t + dt, x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, strains=strains,
+                     hub_angle=s0.hub_angle + turn, reaction_x=r_x, reaction_m=r_m,
+                     arm_origin=x_arm, step_index=s0.step_index + 1, dt_last=dt,
+                     previous=(s0.dt_last, s0.a, s0.A)), res
 
     def _try(self, s0, dt, inputs):
         if self.compiled:
@@ -554,18 +599,18 @@ class Stepper:
         self._factor_age += 1
         return self._new_state(s0, dt, res.evaluation.data), res
 
-    def _new_state(self, s0, dt, d, turn=None):
-        """Return the ``State`` at the step's end; ``turn``: the hub's turn about the axis."""
+    def _new_state(self, s0, dt, d):
+        """Return the ``State`` at the step's end (the Python path)."""
         model = self.model
         strains = d['strains']
-        if strains is None and not self.compiled:
+        if strains is None:
             strains = dyn.element_strains(model, d['x'], d['R'])
-        if turn is None:
-            turn = float(log_so3(s0.R[0].T @ d['R'][0]) @ model.deploy_axis_B)
+        turn = float(log_so3(s0.R[0].T @ d['R'][0]) @ model.deploy_axis_B)
         hub_angle = s0.hub_angle + turn
         s = State(t=s0.t + dt, x=d['x'], R=d['R'], v=d['v'], W=d['W'], a=d['a'], A=d['A'],
                   strains=strains, hub_angle=hub_angle, reaction_x=d['r_x'],
-                  reaction_m=d['r_m'], arm_origin=d['x_arm'], step_index=s0.step_index + 1)
+                  reaction_m=d['r_m'], arm_origin=d['x_arm'], step_index=s0.step_index + 1,
+                  dt_last=dt, previous=(s0.dt_last, s0.a, s0.A))
         _freeze(s.x, s.R, s.v, s.W, s.a, s.A, s.reaction_x, s.reaction_m, s.arm_origin)
         return s
 
@@ -574,10 +619,14 @@ class Stepper:
 
         ``new_state`` is None when the step failed after ``max_step_cuts`` halvings.
         """
-        total_it = 0
-        hist = []
-        reason = ''
-        for level in range(self.settings.max_step_cuts + 1):
+        s_new, res = self._try(state, dt, inputs)
+        if s_new is not None:
+            return s_new, StepReport(True, state.t, dt, res.iterations, 0,
+                                     (res.residual_norms,))
+        total_it = res.iterations
+        hist = [res.residual_norms]
+        reason = res.reason
+        for level in range(1, self.settings.max_step_cuts + 1):
             n_sub = 2 ** level
             h = dt / n_sub
             s = state

@@ -10,6 +10,15 @@ A residual that stops decreasing (by less than half in one iteration) while with
 counts as converged; so does one whose last update no longer changed the iterate (an update
 below 1e-12 of the step's motion) while the residual is below ``FLOOR_LIMIT`` (1e-6) of the
 force scale. Anywhere else, stalling is a failure.
+
+A tolerance below that floor (the evaluation's ``at_floor``: the force scale was raised so
+that the tolerance is the round-off) can no longer be told by the residual, so there the
+last update must be small too: an update of relative size ``delta`` (of the step's motion)
+leaves an error of about ``delta^2`` (quadratic convergence), and ``delta^2 <=
+residual_tol`` is required; the predictor itself may pass. Why: a good predictor puts the
+first iterate under the floor while it is still off by far more than round-off, and steps
+accepted there lose momentum at that level (1.9e-9 of the hub's peak spin momentum over
+40 s of a free-hub Case 1 at ``residual_tol`` 1e-12, where the tests allow 1e-9).
 """
 
 from dataclasses import dataclass
@@ -41,11 +50,13 @@ class Evaluation:
         r: residual vector, shape (n,), in consistent (scaled) units.
         scale: the force scale the residual is compared with (same units as ``r``).
         data: whatever the caller needs to keep from the evaluation.
+        at_floor: the scale was raised to the round-off floor (module docstring).
     """
 
     r: np.ndarray
     scale: float
     data: object = None
+    at_floor: bool = False
 
 
 @dataclass(frozen=True)
@@ -103,7 +114,8 @@ def newton_solve(evaluate, solve, apply, distance, z0, test='residual', residual
         if not np.isfinite(rn):
             return NewtonResult(z, ev, False, it, tuple(res_hist), tuple(inc_hist),
                                 'non-finite residual')
-        if rn <= residual_tol * ev.scale:
+        if rn <= residual_tol * ev.scale and (
+                not ev.at_floor or it == 0 or inc_hist[-1] ** 2 <= residual_tol):
             return NewtonResult(z, ev, True, it, tuple(res_hist), tuple(inc_hist),
                                 'residual below tolerance')
         # Round-off floor: an iteration that no longer reduces a residual already within

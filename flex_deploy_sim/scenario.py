@@ -40,7 +40,7 @@ INITIAL_DIRECTIONS = ('along_track', 'radial')
 INITIAL_RATES = ('lvlh', 'inertial')
 SCHEMES = ('trapezoidal', 'midpoint')
 CONVERGENCE_TESTS = ('residual', 'increment')
-PREDICTORS = ('auto', 'report', 'second_order', 'constant')
+PREDICTORS = ('auto', 'report', 'second_order', 'extrapolated', 'constant')
 ELEMENT_TANGENTS = ('difference', 'closed_form')
 TANGENT_REFRESHES = ('iteration', 'step')
 

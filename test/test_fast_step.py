@@ -19,7 +19,8 @@ from flex_deploy_sim.simulation import Simulation
 
 # Every feature of the step: schemes, hub fixed / free / prescribed, hinges, clamp offsets,
 # the rigid chain, loads in frames N and B, gravity gradient, no hub, both convergence
-# tests, the kept tangent, the closed-form element tangent, one tangent per step.
+# tests, the kept tangent, the closed-form element tangent, one tangent per step, the
+# predictors.
 CASES = [
     ('case1_2bar_L1_iratio5', {}, 12),
     ('case1_2bar_L1_iratio5', {'solver.scheme': 'trapezoidal'}, 12),
@@ -41,6 +42,8 @@ CASES = [
     ('case2_2bar_L1_mratio02', {'solver.scheme': 'trapezoidal',
                                 'solver.element_tangent': 'closed_form'}, 8),
     ('flying_spaghetti', {'solver.tangent_refresh': 'step'}, 8),
+    ('case1_2bar_L1_iratio5', {'solver.scheme': 'trapezoidal',
+                               'solver.predictor': 'extrapolated'}, 12),
 ]
 
 
@@ -179,25 +182,35 @@ def test_turned_element_tangents_are_exact_for_a_rigid_turn():
     assert np.abs(turned - K_t).max() <= 1e-7 * np.abs(K_t).max()
 
 
-def test_second_order_predictor_saves_newton_iterations():
-    """``second_order`` predicts ``x + dt v + dt^2/2 a`` (1e-14) and saves iterations.
+def test_higher_order_predictors_save_newton_iterations():
+    """``second_order`` and ``extrapolated`` predict as documented and save iterations.
 
-    On the spin-up it needs under 0.8 of the report's predictor's Newton iterations, for the
-    same tip deflection (1e-6 relative, the Newton tolerance).
+    The midpoint predictors: ``x + dt v + dt^2/2 a`` and, with the acceleration
+    extrapolated through the last two steps (equal steps: ``2 a_n - a_n-1``),
+    ``x + dt v + dt^2/2 (2 a_n - a_n-1)`` (1e-14). Over 6 s of the spin-up (measured: 1382,
+    972 and 638 iterations) each needs under 0.8 of the previous one's Newton iterations,
+    for the same tip deflection (1e-6 relative, the Newton tolerance).
     """
     runs = {}
-    for predictor in ('report', 'second_order'):
-        sim = Simulation('spinup_kane', {'solver.predictor': predictor, 'duration': 1.0})
+    for predictor in ('report', 'second_order', 'extrapolated'):
+        sim = Simulation('spinup_kane', {'solver.predictor': predictor, 'duration': 6.0})
         its = 0
         while not sim.finished:
             sim.advance()
             its += sim.last_report.iterations
-        runs[predictor] = (its, sim.observe().tip_deflection)
+        runs[predictor] = (its, sim.observe().tip_deflection, sim)
     assert runs['second_order'][0] < 0.8 * runs['report'][0]
+    assert runs['extrapolated'][0] < 0.8 * runs['second_order'][0]
     tip = runs['report'][1]
-    assert abs(runs['second_order'][1] - tip) <= 1e-6 * abs(tip)
-    slow = Stepper(sim.model, sim.scenario.solver, compiled=False)
-    s0, dt = sim.state, sim.dt
-    x, R = slow._predict(s0, dt)
-    assert np.abs(x - (s0.x + dt * s0.v + 0.5 * dt ** 2 * s0.a)).max() <= 1e-14
-    assert np.abs(R - s0.R @ exp_so3(dt * s0.W + 0.5 * dt ** 2 * s0.A)).max() <= 1e-14
+    for predictor in ('second_order', 'extrapolated'):
+        assert abs(runs[predictor][1] - tip) <= 1e-6 * abs(tip)
+    for predictor in ('second_order', 'extrapolated'):
+        sim = runs[predictor][2]
+        slow = Stepper(sim.model, sim.scenario.solver, compiled=False)
+        s0, dt = sim.state, sim.dt
+        a, A = s0.a, s0.A
+        if predictor == 'extrapolated':
+            a, A = 2.0 * s0.a - s0.previous[1], 2.0 * s0.A - s0.previous[2]
+        x, R = slow._predict(s0, dt)
+        assert np.abs(x - (s0.x + dt * s0.v + 0.5 * dt ** 2 * a)).max() <= 1e-14
+        assert np.abs(R - s0.R @ exp_so3(dt * s0.W + 0.5 * dt ** 2 * A)).max() <= 1e-14

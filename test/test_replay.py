@@ -131,7 +131,9 @@ def test_replay_at_twice_the_rate_delivers_everything(ros, tmp_path):
     for topic, entries in due.items():
         assert [t for t, _ in entries] == [T0_NS + i * SPACING_NS for i in range(N_MESSAGES)]
         for t_ns, due_s in entries:
-            assert due_s == pytest.approx((t_ns - T0_NS) / 1e9 / 2.0, abs=1e-12)
+            # due_s is a difference of time.monotonic() readings, whose spacing is 2e-12 s
+            # after 5 h of uptime: 1 us is far below the 10 ms between messages.
+            assert due_s == pytest.approx((t_ns - T0_NS) / 1e9 / 2.0, abs=1e-6)
     # /clock (best effort, so count only what arrived): increasing, inside the recorded span;
     # the replayed schedule spans the same sim time as the recording.
     clocks = [_clock_ns(c) for c in received['clock']]
