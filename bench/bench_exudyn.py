@@ -373,7 +373,7 @@ def main(argv=None):
           f'numpy {np.__version__}, exudyn {exu.__version__}')
     print(f'flex_deploy_sim checkout: {checkout()}')
     print('timing: wall time of the solve only (perf_counter), same process; '
-          f'Exudyn best of {REPEATS} runs, ours one run')
+          f'the best of {REPEATS} runs, ours and Exudyn alike')
     print()
 
     header = ['case', 'code / solver', 'dt [s]', 'steps', 'wall [s]', 'per step [ms]',

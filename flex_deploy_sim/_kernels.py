@@ -883,3 +883,46 @@ def closed_form_averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, G
     closed_form_from_geometry(Rgm, dxm, Rg1, dx1, Gam, Kap, G0s, K0s, spin, elements, C_N,
                               C_M, N, dN_ds, wj, 0.5, K)
     return K
+
+
+@njit(cache=True)
+def quat_many(R):
+    """Return the quaternions ``[x, y, z, w]`` (n, 4) of ``R`` (n, 3, 3), as ``quat_from_dcm``.
+
+    Shepperd's method with the same candidate order and ties (the first largest) as the
+    numpy version in ``rotations``.
+    """
+    n = R.shape[0]
+    out = np.empty((n, 4))
+    cand = np.empty(4)
+    row = np.empty(4)
+    for m in range(n):
+        Rm = R[m]
+        tr = Rm[0, 0] + Rm[1, 1] + Rm[2, 2]
+        cand[0] = 1.0 + 2.0 * Rm[0, 0] - tr
+        cand[1] = 1.0 + 2.0 * Rm[1, 1] - tr
+        cand[2] = 1.0 + 2.0 * Rm[2, 2] - tr
+        cand[3] = 1.0 + tr
+        k = 0
+        for j in range(1, 4):
+            if cand[j] > cand[k]:
+                k = j
+        s01 = Rm[0, 1] + Rm[1, 0]
+        s02 = Rm[0, 2] + Rm[2, 0]
+        s12 = Rm[1, 2] + Rm[2, 1]
+        d21 = Rm[2, 1] - Rm[1, 2]
+        d02 = Rm[0, 2] - Rm[2, 0]
+        d10 = Rm[1, 0] - Rm[0, 1]
+        if k == 0:
+            row[0], row[1], row[2], row[3] = cand[0], s01, s02, d21
+        elif k == 1:
+            row[0], row[1], row[2], row[3] = s01, cand[1], s12, d02
+        elif k == 2:
+            row[0], row[1], row[2], row[3] = s02, s12, cand[2], d10
+        else:
+            row[0], row[1], row[2], row[3] = d21, d02, d10, cand[3]
+        nrm = math.sqrt(row[0] * row[0] + row[1] * row[1] + row[2] * row[2] + row[3] * row[3])
+        sign = -1.0 if row[3] / nrm < 0.0 else 1.0
+        for j in range(4):
+            out[m, j] = sign * row[j] / nrm
+    return out

@@ -192,6 +192,23 @@ def rigid_chain(model, angles, rates, accels):
     return d, dd, ddd, Q, W, A
 
 
+def rigid_tip(model, angles):
+    """Return the outermost tip's offset (3,) [m] and section rotation (3, 3), rigid chain.
+
+    The same as row ``model.tip_node`` of ``rigid_chain``'s ``d`` and ``Q`` at these hinge
+    angles (zero rates), without the rates and the other nodes.
+    """
+    c = model.bar_root_point.copy()
+    Qk = model.bar_dcm_first.copy()
+    for k in range(len(model.bar_nodes)):
+        if k > 0:
+            h = model.hinges[k - 1]
+            Qk = Qk @ exp_so3(h.axis_S * (h.offset + angles[k - 1]))
+        if k < len(model.bar_nodes) - 1:
+            c = c + Qk[:, 0] * model.bar_lengths[k]
+    return c + Qk[:, 0] * model.bar_lengths[-1], Qk
+
+
 def build_model(scenario):
     """Build the immutable ``Model`` of a validated ``Scenario``.
 

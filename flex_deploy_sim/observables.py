@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flex_deploy_sim import dynamics as dyn
-from flex_deploy_sim.model import rigid_chain
+from flex_deploy_sim.model import rigid_tip
 from flex_deploy_sim.rotations import cross, exp_so3, log_so3, quat_from_dcm
 
 
@@ -106,12 +106,11 @@ def tip_deflection(model, state, angles):
     """
     if not model.has_hub:
         return float('nan')
-    zeros = np.zeros_like(angles)
-    d, _, _, Q, _, _ = rigid_chain(model, angles, zeros, zeros)
+    d_tip, Q_tip = rigid_tip(model, angles)
     p = model.tip_node
     R_hub = state.R[0]
-    delta_B = R_hub.T @ (state.x[p] - state.x[0]) - d[p]
-    e_bar = Q[p][:, 0]
+    delta_B = R_hub.T @ (state.x[p] - state.x[0]) - d_tip
+    e_bar = Q_tip[:, 0]
     perp = cross(model.deploy_axis_B, e_bar)
     nrm = np.linalg.norm(perp)
     if nrm < 1e-12:

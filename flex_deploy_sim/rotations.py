@@ -231,8 +231,19 @@ def quat_from_dcm(R):
     """Return the unit quaternion ``[x, y, z, w]`` (``w >= 0``) of rotation matrices ``R``.
 
     R: shape (..., 3, 3). Returns shape (..., 4). Shepperd's method: the largest of the four
-    squared components is computed first, so no branch divides by a small number.
+    squared components is computed first, so no branch divides by a small number. Compiled
+    loops (``_kernels.quat_many``) when numba is installed, else ``quat_from_dcm_numpy``:
+    the numpy version's two dozen array operations cost 50 us even for one matrix.
     """
+    R = np.asarray(R, dtype=float)
+    if kernels is None:
+        return quat_from_dcm_numpy(R)
+    flat = np.ascontiguousarray(R.reshape(-1, 3, 3))
+    return kernels.quat_many(flat).reshape(R.shape[:-2] + (4,))
+
+
+def quat_from_dcm_numpy(R):
+    """Return ``quat_from_dcm`` in numpy (the reference version)."""
     R = np.asarray(R, dtype=float)
     r00, r11, r22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
     tr = r00 + r11 + r22

@@ -10,7 +10,7 @@ from scipy.integrate import quad
 
 from flex_deploy_sim import dynamics as dyn
 from flex_deploy_sim.errors import ConvergenceError
-from flex_deploy_sim.model import build_model
+from flex_deploy_sim.model import build_model, rigid_chain, rigid_tip
 from flex_deploy_sim.modes import compute_modes, modal_amplitudes
 from flex_deploy_sim.newton import Evaluation, newton_solve
 from flex_deploy_sim.scenario import load_scenario
@@ -457,3 +457,19 @@ def test_tangent_reuse_gives_the_same_answer_with_fewer_factorisations():
     assert abs(psi3 - psi0) <= 1e-7 * abs(psi0)
     assert abs(tip3 - tip0) <= 1e-7 * abs(tip0)
     assert n3 <= 0.5 * n0
+
+
+def test_rigid_tip_is_the_rigid_chain_tip():
+    """``model.rigid_tip`` (the tip deflection's reference) equals ``rigid_chain``'s tip row.
+
+    Three bars, random hinge angles: offset and rotation to 1e-14.
+    """
+    model = build_model(load_scenario('case1_3bar_L1_iratio5'))
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        angles = rng.uniform(-3.0, 3.0, len(model.hinges))
+        zeros = np.zeros_like(angles)
+        d, _, _, Q, _, _ = rigid_chain(model, angles, zeros, zeros)
+        d_tip, Q_tip = rigid_tip(model, angles)
+        assert np.abs(d_tip - d[model.tip_node]).max() <= 1e-14 * max(1.0, np.abs(d).max())
+        assert np.abs(Q_tip - Q[model.tip_node]).max() <= 1e-14

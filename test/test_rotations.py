@@ -9,6 +9,7 @@ from flex_deploy_sim.rotations import dexp_so3
 from flex_deploy_sim.rotations import exp_so3
 from flex_deploy_sim.rotations import log_so3
 from flex_deploy_sim.rotations import quat_from_dcm
+from flex_deploy_sim.rotations import quat_from_dcm_numpy
 from flex_deploy_sim.rotations import rotation_about
 from flex_deploy_sim.rotations import skew
 from flex_deploy_sim.rotations import unskew
@@ -107,3 +108,6 @@ def test_quaternion_round_trip_and_sign():
     n = np.array([0.0, 0.0, 1.0])
     np.testing.assert_allclose(quat_from_dcm(rotation_about(n, 1.0)),
                                [0.0, 0.0, np.sin(0.5), np.cos(0.5)], atol=1e-15)
+    # The compiled loops (when numba is installed) and the numpy reference agree.
+    np.testing.assert_allclose(quat_from_dcm(R), quat_from_dcm_numpy(R), rtol=0, atol=1e-15)
+    assert quat_from_dcm(R[0]).shape == (4,)
