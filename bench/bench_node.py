@@ -65,6 +65,8 @@ def _build_sample(out, sim, obs, ns):
 def bench_parts(steps, tmp):
     """Time the solver step and each part of the node's per-sample work; return a dict."""
     sim = Simulation(SCENARIO)
+    sim.step()                            # load (or compile) the kernels, untimed
+    sim.reset()
     observations = []
     t0 = time.perf_counter()
     for _ in range(steps):

@@ -18,7 +18,8 @@ leaves an error of about ``delta^2`` (quadratic convergence), and ``delta^2 <=
 residual_tol`` is required; the predictor itself may pass. Why: a good predictor puts the
 first iterate under the floor while it is still off by far more than round-off, and steps
 accepted there lose momentum at that level (1.9e-9 of the hub's peak spin momentum over
-40 s of a free-hub Case 1 at ``residual_tol`` 1e-12, where the tests allow 1e-9).
+40 s of a free-hub Case 1 at ``residual_tol`` 1e-12, where the tests allow 1e-9; 1.1e-13
+with this rule).
 """
 
 from dataclasses import dataclass
