@@ -6,6 +6,8 @@ counts, states equal to 1e-9 relative (the two sum the same terms in different o
 Newton tolerance is 1e-8 and more, so any formula difference shows far above this).
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -44,6 +46,8 @@ CASES = [
     ('flying_spaghetti', {'solver.tangent_refresh': 'step'}, 8),
     ('case1_2bar_L1_iratio5', {'solver.scheme': 'trapezoidal',
                                'solver.predictor': 'extrapolated'}, 12),
+    # Steps cut into 2 and 4 substeps (the extrapolation over unequal steps).
+    ('flying_spaghetti', {'solver.max_iterations': 2}, 12),
 ]
 
 
@@ -214,3 +218,23 @@ def test_higher_order_predictors_save_newton_iterations():
         x, R = slow._predict(s0, dt)
         assert np.abs(x - (s0.x + dt * s0.v + 0.5 * dt ** 2 * a)).max() <= 1e-14
         assert np.abs(R - s0.R @ exp_so3(dt * s0.W + 0.5 * dt ** 2 * A)).max() <= 1e-14
+
+
+def test_extrapolation_factor_over_unequal_steps():
+    """The extrapolated predictor's factor: linear through the instants where a holds.
+
+    Midpoint: the steps' middles, ``c = (dt_n + dt) / (dt_n + dt_n-1)``; trapezoidal: the
+    steps' ends, ``c = dt / dt_n``; 0 (second order) until two steps have been taken.
+    """
+    for scheme, want in (('midpoint', (0.1 + 0.05) / (0.1 + 0.2)), ('trapezoidal', 0.5)):
+        sim = Simulation('case1_2bar_L1_iratio5', {'solver.scheme': scheme,
+                                                   'solver.predictor': 'extrapolated'})
+        stepper = sim.stepper
+        s0 = sim.state
+        a_prev = np.ones_like(s0.a)
+        s1 = replace(s0, dt_last=0.1, previous=(0.2, a_prev, 2.0 * a_prev))
+        c, a_got, A_got = stepper._extrapolation(s1, 0.05)
+        assert c == pytest.approx(want, rel=1e-15)
+        assert a_got is a_prev
+        for start in (s0, replace(s0, dt_last=0.1, previous=(0.0, a_prev, a_prev))):
+            assert stepper._extrapolation(start, 0.05)[0] == 0.0
