@@ -28,7 +28,7 @@ The schedules' rates and accelerations enter at the instants where the equations
 each iteration (never sampled once per step).
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -76,6 +76,25 @@ class State:
     step_index: int = 0
     dt_last: float = 0.0
     previous: object = None
+
+    @classmethod
+    def of_fields(cls, **values):
+        """Return the State of every field given by name, as ``State(**values)``.
+
+        Why: the frozen dataclass's ``__init__`` sets each of the 15 fields through
+        ``object.__setattr__`` (3.2 us here, once per step); this fills the instance's
+        ``__dict__`` at once (0.9 us). Every field must be given (checked).
+        """
+        if values.keys() != _STATE_FIELDS:
+            raise TypeError(f'State.of_fields needs exactly the fields; missing '
+                            f'{sorted(_STATE_FIELDS - values.keys())}, unknown '
+                            f'{sorted(values.keys() - _STATE_FIELDS)}')
+        s = object.__new__(cls)
+        s.__dict__.update(values)
+        return s
+
+
+_STATE_FIELDS = frozenset(f.name for f in fields(State))
 
 
 @dataclass(frozen=True)
@@ -572,10 +591,10 @@ class Stepper:
         nodes.setflags(write=False)
         R1.setflags(write=False)
         x1, v1, W1, a1, A1, r_x, r_m, x_arm = nodes
-        return State(t=s0.t + dt, x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, strains=strains,
-                     hub_angle=s0.hub_angle + turn, reaction_x=r_x, reaction_m=r_m,
-                     arm_origin=x_arm, step_index=s0.step_index + 1, dt_last=dt,
-                     previous=(s0.dt_last, s0.a, s0.A)), res
+        return State.of_fields(
+            t=s0.t + dt, x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, strains=strains,
+            hub_angle=s0.hub_angle + turn, reaction_x=r_x, reaction_m=r_m, arm_origin=x_arm,
+            step_index=s0.step_index + 1, dt_last=dt, previous=(s0.dt_last, s0.a, s0.A)), res
 
     def _try(self, s0, dt, inputs):
         if self.compiled:

@@ -6,7 +6,8 @@ counts, states equal to 1e-9 relative (the two sum the same terms in different o
 Newton tolerance is 1e-8 and more, so any formula difference shows far above this).
 """
 
-from dataclasses import replace
+import dataclasses
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -238,3 +239,19 @@ def test_extrapolation_factor_over_unequal_steps():
         assert a_got is a_prev
         for start in (s0, replace(s0, dt_last=0.1, previous=(0.0, a_prev, a_prev))):
             assert stepper._extrapolation(start, 0.05)[0] == 0.0
+
+
+def test_state_of_fields_equals_the_constructor():
+    """``State.of_fields`` (the compiled step's fast path) builds what ``State`` builds."""
+    sim = Simulation('case1_2bar_L1_iratio5')
+    sim.advance()
+    s = sim.state
+    values = {f.name: getattr(s, f.name) for f in fields(integrators.State)}
+    a, b = integrators.State(**values), integrators.State.of_fields(**values)
+    assert a == b and type(a) is type(b)
+    assert replace(b, step_index=7).step_index == 7
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        b.t = 1.0
+    values.pop('previous')
+    with pytest.raises(TypeError, match='previous'):
+        integrators.State.of_fields(**values)
