@@ -5,11 +5,12 @@
 the trapezoidal or of the midpoint equations with its force scale, the reduced tangent
 ``T^T K T`` (row-weighted), its factorisation, the update, the report's increment test or
 the residual test with the round-off rules, and the safeguarded modified Newton of
-``solver.tangent_reuse``. The formulas are those of the Python modules, line for line (their
-docstrings explain them); ``test_fast_step.py`` checks that both paths give the same steps
-to round-off. Why: in Python every residual evaluation costs some 60 numpy calls (0.3 ms)
-and every tangent about 1 ms of overhead; compiled, a step of the bundled cases takes a few
-tenths of a millisecond (README, "Performance").
+``solver.tangent_reuse`` and ``solver.tangent_refresh``. The formulas are those of the
+Python modules, line for line (their docstrings explain them); ``test_fast_step.py``
+checks that both paths give the same steps to round-off. Why: in Python every residual
+evaluation costs some 60 numpy calls (0.3 ms) and every tangent about 1 ms of overhead;
+compiled, a step of the bundled cases takes about a tenth of a millisecond (README,
+"Performance").
 
 The reduced tangent is stored and factorised as a band matrix (LU with partial pivoting,
 LAPACK's ``gbtrf`` scheme): the chain of bars numbered from the hub outward gives a
@@ -674,9 +675,10 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
     """Assemble the row-weighted reduced tangent at the evaluation ``wk`` into ``ab``.
 
     As ``Stepper._factorise`` with ``dynamics.physical_tangent`` and ``map_matrix``. The
-    element tangents are differenced afresh (and kept in ``kept_Ke``, ``kept_R`` when
-    ``solver.tangent_reuse`` is on), or, with ``turned``, the kept ones turned with their
-    elements (``_rotate_kept``).
+    element tangents are built afresh (closed form, from the Gauss-point geometry and
+    strains the evaluation kept in ``wk``, or differenced; kept in ``kept_Ke``, ``kept_R``
+    when ``solver.tangent_reuse`` is on), or, with ``turned``, the kept ones turned with
+    their elements (``_rotate_kept``).
     """
     x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0 = s0
     dt = step[0]

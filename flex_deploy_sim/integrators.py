@@ -417,8 +417,9 @@ class Stepper:
     def _factorise(self, s0, ev, dt, turned=False):
         """Build and factorise the reduced tangent of the step equations at ``ev``.
 
-        The element tangents are differenced afresh (and kept when ``tangent_reuse`` is on),
-        or with ``turned`` the kept ones are turned with their elements.
+        The element tangents are built afresh (``solver.element_tangent``: closed form or
+        differenced; kept when ``tangent_reuse`` is on), or with ``turned`` the kept ones
+        are turned with their elements.
         """
         model = self.model
         d = ev.data
