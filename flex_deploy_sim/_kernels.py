@@ -16,8 +16,9 @@ the numpy path (as it does when ``FLEX_DEPLOY_SIM_NO_JIT=1`` is set).
 
 import math
 
-from numba import njit
 import numpy as np
+
+from flex_deploy_sim._jit_cache import njit
 
 # The same thresholds as flex_deploy_sim.rotations.
 _SMALL = 1e-2
@@ -91,15 +92,16 @@ def _log(R, out):
             if b > best:
                 best = b
                 k = i
-        n = np.empty(3)
-        for i in range(3):
-            n[i] = (0.5 * (R[i, k] + R[k, i]) - (cos_a if i == k else 0.0)) / (1.0 - cos_a)
-        nn = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        n0 = (0.5 * (R[0, k] + R[k, 0]) - (cos_a if k == 0 else 0.0)) / (1.0 - cos_a)
+        n1 = (0.5 * (R[1, k] + R[k, 1]) - (cos_a if k == 1 else 0.0)) / (1.0 - cos_a)
+        n2 = (0.5 * (R[2, k] + R[k, 2]) - (cos_a if k == 2 else 0.0)) / (1.0 - cos_a)
+        nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
         sign = 1.0
-        if n[0] * v0 + n[1] * v1 + n[2] * v2 < 0.0:
+        if n0 * v0 + n1 * v1 + n2 * v2 < 0.0:
             sign = -1.0
-        for i in range(3):
-            out[i] = sign * a * n[i] / nn
+        out[0] = sign * a * n0 / nn
+        out[1] = sign * a * n1 / nn
+        out[2] = sign * a * n2 / nn
 
 
 @njit(cache=True)

@@ -23,9 +23,9 @@ serves (as it does with ``FLEX_DEPLOY_SIM_NO_JIT=1``).
 
 import math
 
-from numba import njit
 import numpy as np
 
+from flex_deploy_sim._jit_cache import njit
 from flex_deploy_sim._kernels import _exp, _forces_one, _midpoint_rotation
 from flex_deploy_sim._kernels import _midpoint_spin_of, _relative_rotation, _strains_psi
 from flex_deploy_sim._kernels import averaged_tangent, closed_form_from_geometry, tangent

@@ -577,7 +577,8 @@ class Stepper:
             self._mc_fields, state0, step, self._kept, use_kept, hist)
         self.n_factorisations += n_fresh
         if reuse and n_fresh:
-            self._factor, self._factor_dt, self._factor_age = True, dt, 0
+            # The compiled step keeps its factor in self._kept (band, multipliers, pivots).
+            self._factor, self._factor_dt, self._factor_age = self._kept, dt, 0
         n_hist = its if code == step_kernels.FAIL_NONFINITE_INCREMENT else its + 1
         reason = FAST_REASONS[code].format(mc.max_iterations)
         converged = code <= step_kernels.CONVERGED_INCREMENT

@@ -4,6 +4,9 @@
 the ``_step_kernels`` module (the whole Newton step) when numba is installed, else both are
 None; set ``FLEX_DEPLOY_SIM_NO_JIT=1`` to use the numpy reference versions everywhere.
 
+The compiled functions are cached on disk in ``_jit_cache.cache_dir()``, a directory
+named after a digest of their sources (that module says why).
+
 ``limit_blas_threads()`` caps BLAS at ``FLEX_DEPLOY_SIM_BLAS_THREADS`` threads (default 1;
 0 leaves BLAS alone). The solver's dense factorisations are small (up to a few hundred
 unknowns), where threads only cost: on the project's 2-core machine an LU of 198 unknowns
@@ -21,6 +24,8 @@ if not os.environ.get('FLEX_DEPLOY_SIM_NO_JIT'):
     try:
         from flex_deploy_sim import _kernels as kernels
         from flex_deploy_sim import _step_kernels as step_kernels
+        from flex_deploy_sim._jit_cache import remove_stale
+        remove_stale()
     except ImportError:          # numba not installed: the numpy versions serve
         kernels = None
         step_kernels = None

@@ -1,0 +1,80 @@
+"""Where the compiled functions are cached on disk, and ``njit`` that puts them there.
+
+numba keys each function's on-disk cache by the modification time and size of its own file
+only, so a change to a function it calls from another file goes unnoticed (numba's
+documented caching limit: "cache invalidation fails to recognize changes in symbols defined
+in a different file") and stale machine code would run after an update. The modules with
+compiled functions (``_JIT_SOURCES``) therefore decorate them with this module's ``njit``,
+which caches into a directory named after a digest of all of them (``cache_dir``): any
+change to any of them compiles afresh. Directories of other digests are removed when the
+package's modules are imported (``remove_stale``).
+
+Importing this module raises ImportError when numba is not installed.
+"""
+
+import hashlib
+import os
+from pathlib import Path
+import shutil
+
+import numba
+
+_JIT_SOURCES = ('_kernels.py', '_step_kernels.py', 'compiled_model.py')
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def source_digest():
+    """Return the first 16 hex digits of the SHA-256 of the compiled modules' sources."""
+    h = hashlib.sha256()
+    for name in _JIT_SOURCES:
+        h.update((_PACKAGE_DIR / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir(digest=None):
+    """Return the directory of the compiled functions' cache for ``digest`` (``Path``).
+
+    ``$NUMBA_CACHE_DIR/flex_deploy_sim-<digest>`` when the user set ``NUMBA_CACHE_DIR``;
+    else the package's ``__pycache__/numba-<digest>`` when the package directory is
+    writable, or ``$XDG_CACHE_HOME`` (default ``~/.cache``)
+    ``/flex_deploy_sim/numba-<digest>``.
+    """
+    digest = digest or source_digest()
+    user = os.environ.get('NUMBA_CACHE_DIR')
+    if user:
+        return Path(user) / f'flex_deploy_sim-{digest}'
+    if os.access(_PACKAGE_DIR, os.W_OK):
+        return _PACKAGE_DIR / '__pycache__' / f'numba-{digest}'
+    base = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache')
+    return base / 'flex_deploy_sim' / f'numba-{digest}'
+
+
+CACHE_DIR = cache_dir()
+
+
+def njit(**options):
+    """Return numba's ``njit`` decorator with these options, caching into ``CACHE_DIR``.
+
+    numba picks a function's cache location when it is decorated, from
+    ``numba.config.CACHE_DIR``: it is set for that moment only, so other numba code in the
+    process keeps its own cache.
+    """
+    def decorate(fn):
+        previous = numba.config.CACHE_DIR
+        numba.config.CACHE_DIR = str(CACHE_DIR)
+        try:
+            return numba.njit(**options)(fn)
+        finally:
+            numba.config.CACHE_DIR = previous
+    return decorate
+
+
+def remove_stale():
+    """Remove the cache directories of other digests next to ``CACHE_DIR`` (best effort)."""
+    prefix = CACHE_DIR.name.rsplit('-', 1)[0]
+    try:
+        for other in CACHE_DIR.parent.glob(prefix + '-*'):
+            if other != CACHE_DIR and other.is_dir():
+                shutil.rmtree(other, ignore_errors=True)
+    except OSError:
+        pass
