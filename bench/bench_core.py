@@ -3,8 +3,9 @@
 ``python bench/bench_core.py [--quick]``
 
 1. The Kane spin-up (8 three-node elements, dt = 0.01 s, 20 s, midpoint scheme) and the
-   two-bar Case 1 deployment (4 elements per bar, dt = 0.1 s, 200 s, both schemes): wall
-   time per step, per simulated second, Newton iterations and factorisations per step.
+   two-bar Case 1 deployment (4 elements per bar, dt = 0.1 s, 200 s, the three schemes and
+   the solver settings that trade work per step): wall time per step, per simulated second,
+   Newton iterations and factorisations per step.
 2. Cost per step against the number of elements (a free straight beam, 8 to 1000
    elements): the time of a few steps of a moving beam, and the fitted log-log slope, which
    must be about 1 (band LU of the banded tangent, element loops).
@@ -85,6 +86,8 @@ def main(argv=None):
     cases += [
         ('Case 1 two bars, 4 el/bar, dt 0.1, trapezoidal', 'case1_2bar_L1_iratio5',
          ['solver.scheme=trapezoidal'], case_end),
+        ('Case 1 two bars, 4 el/bar, dt 0.1, generalized-alpha', 'case1_2bar_L1_iratio5',
+         ['solver.scheme=generalized_alpha'], case_end),
         ('Case 1 two bars, rigid, dt 0.1', 'case1_2bar_L1_iratio5', ['model=rigid'],
          case_end),
     ]

@@ -194,7 +194,9 @@ def _make_work(P, n_el, n_gp, n_free):
             # rotations and their rotation over the step (the closed-form tangent's).
             np.empty((n_el, n_gp, 3, 3)), np.empty((n_el, n_gp, 3)),
             np.empty((n_el, n_gp, 3, 3)), np.empty((n_el, n_gp, 3)),
-            np.empty((P, 3, 3)), np.empty((P, 3)))
+            np.empty((P, 3, 3)), np.empty((P, 3)),
+            # 23, 24: the pseudo-accelerations of the end-point schemes.
+            np.empty((P, 3)), np.empty((P, 3)))
 
 
 @njit(cache=True)
@@ -222,33 +224,43 @@ def _evaluate(mc, s0, step, wk, tmp):
     As ``Stepper._evaluate`` (``_master_rates``, ``dynamics.physical_kinematics``, the
     scheme's residual, ``map_to_masters_many`` and the force scale).
     """
-    x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0 = s0
+    x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0, ab0, Ab0 = s0
     dt, t_eval, d_map, dd_map, ddd_map, Q_map, WQ, AQ, Rh, Wh, Ah, load_scale, e_R = step
     zx, zR, x1, R1, v1, W1, a1, A1, arm, r_x, r_m, m_in, x_arm = wk[:13]
     r, norms = wk[15], wk[16]
     R_ev = wk[21]
     vm, Wm, am, Am, f_in, f_int, f_ext, m_int, m_ext, _, Mx, F = tmp
     P = x0.shape[0]
-    trap = mc.scheme == 0
+    trap = mc.scheme != 1
     th = np.empty(3)
     rel = np.empty((3, 3))
+    ab1, Ab1 = wk[23], wk[24]
+    beta, gamma, alpha_m, alpha_f = mc.newmark
     w3 = np.empty(3)
     u3 = np.empty(3)
     q3 = np.empty(3)
     g3 = np.empty(3)
     # Master rates (Stepper._master_rates).
+    h2b = beta * dt * dt
     for p in range(P):
         for c in range(3):
             vm[p, c] = v0[p, c]
             am[p, c] = a0[p, c]
             Wm[p, c] = W0[p, c]
             Am[p, c] = A0[p, c]
+            ab1[p, c] = ab0[p, c]
+            Ab1[p, c] = Ab0[p, c]
         if mc.tr_free[p]:
             for c in range(3):
                 if trap:
-                    am[p, c] = (4.0 / dt ** 2 * (zx[p, c] - x0[p, c] - dt * v0[p, c])
-                                - a0[p, c])
-                    vm[p, c] = v0[p, c] + 0.5 * dt * (a0[p, c] + am[p, c])
+                    # Newmark on the pseudo-acceleration ab, the true one from the
+                    # generalized-alpha relation (the trapezoidal rule: ab = a).
+                    ab1[p, c] = (zx[p, c] - x0[p, c] - dt * v0[p, c]
+                                 - (0.5 - beta) * dt * dt * ab0[p, c]) / h2b
+                    vm[p, c] = v0[p, c] + dt * ((1.0 - gamma) * ab0[p, c]
+                                                + gamma * ab1[p, c])
+                    am[p, c] = ((1.0 - alpha_m) * ab1[p, c] + alpha_m * ab0[p, c]
+                                - alpha_f * a0[p, c]) / (1.0 - alpha_f)
                 else:
                     vm[p, c] = 2.0 / dt * (zx[p, c] - x0[p, c]) - v0[p, c]
                     am[p, c] = (vm[p, c] - v0[p, c]) / dt
@@ -258,8 +270,12 @@ def _evaluate(mc, s0, step, wk, tmp):
                 wk[22][p, c] = th[c]
             for c in range(3):
                 if trap:
-                    Am[p, c] = 4.0 / dt ** 2 * (th[c] - dt * W0[p, c]) - A0[p, c]
-                    Wm[p, c] = W0[p, c] + 0.5 * dt * (A0[p, c] + Am[p, c])
+                    Ab1[p, c] = (th[c] - dt * W0[p, c]
+                                 - (0.5 - beta) * dt * dt * Ab0[p, c]) / h2b
+                    Wm[p, c] = W0[p, c] + dt * ((1.0 - gamma) * Ab0[p, c]
+                                                + gamma * Ab1[p, c])
+                    Am[p, c] = ((1.0 - alpha_m) * Ab1[p, c] + alpha_m * Ab0[p, c]
+                                - alpha_f * A0[p, c]) / (1.0 - alpha_f)
                 else:
                     Wm[p, c] = 2.0 / dt * th[c] - W0[p, c]
                     Am[p, c] = (Wm[p, c] - W0[p, c]) / dt
@@ -680,15 +696,18 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
     when ``solver.tangent_reuse`` is on), or, with ``turned``, the kept ones turned with
     their elements (``_rotate_kept``).
     """
-    x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0 = s0
+    x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0, ab0, Ab0 = s0
     dt = step[0]
     e_R = step[12]
     x1, R1, W1, arm, r_x, m_in = wk[2], wk[3], wk[5], wk[8], wk[9], wk[11]
     kl = mc.kl
     ab[:, :] = 0.0
-    trap = mc.scheme == 0
+    trap = mc.scheme != 1
+    beta, gamma, alpha_m, alpha_f = mc.newmark
+    # d a / d x and d v / d x of the end-point schemes (trapezoidal: 4/dt^2 and 2/dt).
+    c_V = gamma / (beta * dt)
     if trap:
-        c_K, c_M, c_arm = 1.0, 4.0 / dt ** 2, 1.0
+        c_K, c_M, c_arm = 1.0, (1.0 - alpha_m) / ((1.0 - alpha_f) * beta * dt * dt), 1.0
     else:
         c_K, c_M, c_arm = 0.5, 2.0 / dt ** 2, 0.5
     el = mc.elements
@@ -783,14 +802,14 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
     for p in range(P):
         B[:, :] = 0.0
         if trap:
-            # -skew(m_in) + R (c_M J + 2/dt (skew(W) J - skew(J W))) R^T
+            # -skew(m_in) + R (c_M J + c_V (skew(W) J - skew(J W))) R^T
             _matvec(J[p], W1[p], h3)
             _skew(W1[p], S)
             _matmul(S, J[p], T1)
             _skew(h3, S)
             for i in range(3):
                 for j in range(3):
-                    T1[i, j] = c_M * J[p, i, j] + 2.0 / dt * (T1[i, j] - S[i, j])
+                    T1[i, j] = c_M * J[p, i, j] + c_V * (T1[i, j] - S[i, j])
             _skew(m_in[p], S)
             for i in range(3):
                 for j in range(3):
@@ -981,7 +1000,7 @@ def _predict(mc, s0, dt, c_ex, a_prev, A_prev, zx, zR):
     h = (0.25 if mc.predictor == 1 else 0.5) * dt ** 2
     # The extrapolated acceleration over the step: the new one (midpoint scheme) or the
     # mean of the old and new (trapezoidal rule).
-    w_new = 0.5 if mc.scheme == 0 else 1.0
+    w_new = 0.5 if mc.scheme != 1 else 1.0
     for p in range(P):
         for c in range(3):
             ap = a0[p, c]
@@ -1041,8 +1060,9 @@ def _turn(mc, R0, R1):
 def _result(mc, code, its, n_fresh, wk, R0):
     """Return ``newton_step``'s result: the node vectors of ``wk`` packed in one array."""
     P = wk[2].shape[0]
-    out = np.empty((8, P, 3))
-    for k, src in enumerate((wk[2], wk[4], wk[5], wk[6], wk[7], wk[9], wk[10], wk[12])):
+    out = np.empty((10, P, 3))
+    for k, src in enumerate((wk[2], wk[4], wk[5], wk[6], wk[7], wk[9], wk[10], wk[12],
+                             wk[23], wk[24])):
         out[k, :, :] = src
     return code, its, n_fresh, _turn(mc, R0, wk[3]), out, wk[3], wk[13], wk[14]
 
@@ -1051,9 +1071,11 @@ def _result(mc, code, its, n_fresh, wk, R0):
 def newton_step(mc, s0, step, kept, use_kept, hist):
     """Run the Newton iteration of one step; return ``(code, its, n_fresh, turn, ...)``.
 
-    ``s0`` = ``(x, R, v, W, a, A, Gamma, K)`` of the start (``Gamma``, ``K`` the element
-    strains, zeros for the rigid model); ``step`` = ``(dt, t_eval, th, th_d, th_dd,
-    hub_motion, load_scale, e_R, c_ex, a_prev, A_prev)``: the hinge angles, rates and
+    ``s0`` = ``(x, R, v, W, a, A, Gamma, K, a_bar, A_bar)`` of the start (``Gamma``, ``K``
+    the element strains, zeros for the rigid model; ``a_bar``, ``A_bar`` the
+    pseudo-accelerations of generalized-alpha, equal to ``a``, ``A`` otherwise);
+    ``step`` = ``(dt, t_eval, th, th_d, th_dd, hub_motion, load_scale, e_R, c_ex, a_prev,
+    A_prev)``: the hinge angles, rates and
     accelerations and the prescribed hub angle, rate and acceleration at the step's end
     (zeros when the hub turns freely), the load factors and the orbit's radial direction
     at the instant where the equations hold, and the extrapolated predictor's factor and
@@ -1066,8 +1088,8 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
     module's reason codes; ``its`` counts the linear solves, ``n_fresh`` the
     factorisations, ``turn`` [rad] is the hub's rotation over the step about the deployment
     axis (``log(R_n^T R_n+1)`` of node 0 projected on it). Then the last evaluation (the
-    state at the step's end): ``nodes`` (8, P, 3) = x, v, W, a, A, r_x, r_m, x_arm; ``R``
-    (P, 3, 3); the end strains ``Gamma``, ``K``.
+    state at the step's end): ``nodes`` (10, P, 3) = x, v, W, a, A, r_x, r_m, x_arm, a_bar,
+    A_bar; ``R`` (P, 3, 3); the end strains ``Gamma``, ``K``.
     """
     x0, R0, v0, W0 = s0[0], s0[1], s0[2], s0[3]
     P = x0.shape[0]
@@ -1097,7 +1119,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
         _matvec(R0[p], w3, H0[p])
         for c in range(3):
             arm0[p, c] = x0[p, c] - x0[mc.master[p], c]
-    s0 = (x0, R0, v0, W0, s0[4], s0[5], s0[6], s0[7], H0, arm0)
+    s0 = (x0, R0, v0, W0, s0[4], s0[5], s0[6], s0[7], H0, arm0, s0[8], s0[9])
     wk = _make_work(P, n_el, n_gp, n)
     wn = _make_work(P, n_el, n_gp, n)
     tmp = (np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)),

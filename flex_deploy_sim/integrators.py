@@ -1,6 +1,6 @@
 """Time integrators with one contract: ``step(state, dt, inputs) -> (state | None, report)``.
 
-Two schemes, chosen by ``solver.scheme``:
+Three schemes, chosen by ``solver.scheme``:
 
 ``trapezoidal``
     The seed report's scheme (Part II eqs. 3.6 to 3.16): Newmark with beta = 1/4,
@@ -18,7 +18,16 @@ Two schemes, chosen by ``solver.scheme``:
     and angular momentum are conserved to the Newton tolerance whenever no external load acts
     and no clamp offset is present; energy stays bounded where the trapezoidal rule blows up.
 
-Both schemes run as one compiled function per step (``_step_kernels.newton_step``) when
+``generalized_alpha``
+    Chung & Hulbert (1993), on the rotations after Arnold & Bruls (2007): the trapezoidal
+    rule's structure with Newmark's beta, gamma on pseudo-accelerations ``a_bar``
+    (``x_n+1 = x_n + dt v_n + dt^2 ((1/2 - beta) a_bar_n + beta a_bar_n+1)``, rotations on
+    ``Theta`` alike) and the true accelerations from ``(1 - alpha_m) a_bar_n+1 + alpha_m
+    a_bar_n = (1 - alpha_f) a_n+1 + alpha_f a_n``; the equations hold at ``t_n+1`` with the
+    true ones. Parameters from ``solver.rho_inf`` (``newmark_parameters``); 1 is the
+    trapezoidal rule. The state keeps ``a_bar`` (``State.pseudo``).
+
+All schemes run as one compiled function per step (``_step_kernels.newton_step``) when
 numba is installed, with the same formulas and loop as the Python path here
 (``Stepper(compiled=False)`` or ``FLEX_DEPLOY_SIM_NO_JIT=1`` selects the latter).
 
@@ -59,6 +68,10 @@ class State:
         dt_last: the step that led here [s] (0 for an initial state).
         previous: ``(dt_last, a, A)`` of the state that step started from, or None for an
             initial state: the ``extrapolated`` predictor's acceleration history.
+        pseudo: ``(a_bar, A_bar)``, the pseudo-accelerations (P, 3) of the
+            generalized-alpha scheme (its Newmark update's accelerations, which lag the
+            true ones ``a``, ``A``), or None: equal to ``a``, ``A`` (the other schemes, and
+            any initial state).
     """
 
     t: float
@@ -76,6 +89,7 @@ class State:
     step_index: int = 0
     dt_last: float = 0.0
     previous: object = None
+    pseudo: object = None
 
     @classmethod
     def of_fields(cls, **values):
@@ -163,7 +177,7 @@ def half_bandwidth(model):
 
 
 class Stepper:
-    """Common machinery of the two schemes (see the module docstring).
+    """Common machinery of the three schemes (see the module docstring).
 
     Args:
         model, settings: the ``Model`` and the scenario's ``SolverSettings``.
@@ -175,9 +189,12 @@ class Stepper:
         self.model = model
         self.settings = settings
         self.scheme = settings.scheme
+        # The trapezoidal rule and generalized-alpha hold the equations at the step's end.
+        self.end_point = self.scheme != 'midpoint'
+        self.newmark = newmark_parameters(settings)
         self.predictor = settings.predictor
         if self.predictor == 'auto':
-            self.predictor = 'report' if self.scheme == 'trapezoidal' else 'extrapolated'
+            self.predictor = 'report' if self.end_point else 'extrapolated'
         masters = model.is_master.copy()
         self.rot_free = masters.copy()
         if model.hub_rotation_prescribed:
@@ -244,7 +261,7 @@ class Stepper:
             return np.array(a, dtype=dtype, order='C')
 
         return CompiledModel(
-            scheme=0 if st.scheme == 'trapezoidal' else 1,
+            scheme=('trapezoidal', 'midpoint', 'generalized_alpha').index(st.scheme),
             elements=c(model.elements, dtype=np.int64), master=c(model.master, dtype=np.int64),
             dof_index=index, res_weights=c(self.res_weights), inc_weights=c(self.inc_weights),
             tr_free=c(self.tr_free), rot_free=c(self.rot_free), M_e=c(M_e, dtype=float),
@@ -282,7 +299,8 @@ class Stepper:
             elem_red=c(index[model.master[model.elements]].reshape(n_el, 18), dtype=np.int64),
             elem_direct=c(self._direct_elements(), dtype=bool),
             closed_form=st.element_tangent == 'closed_form',
-            once_per_step=st.tangent_refresh == 'step')
+            once_per_step=st.tangent_refresh == 'step',
+            newmark=tuple(float(c) for c in (self.newmark or (0.25, 0.5, 0.0, 0.0))))
 
     def _direct_elements(self):
         """Per element: True when the map T is the identity on its nodes' masters."""
@@ -316,11 +334,24 @@ class Stepper:
         tr = self.tr_free
         rf = self.rot_free
         Theta = log_so3(np.swapaxes(s0.R[rf], 1, 2) @ R1[rf])
-        if self.scheme == 'trapezoidal':
-            a[tr] = 4.0 / dt ** 2 * (x1[tr] - s0.x[tr] - dt * s0.v[tr]) - s0.a[tr]
-            v[tr] = s0.v[tr] + 0.5 * dt * (s0.a[tr] + a[tr])
-            A[rf] = 4.0 / dt ** 2 * (Theta - dt * s0.W[rf]) - s0.A[rf]
-            W[rf] = s0.W[rf] + 0.5 * dt * (s0.A[rf] + A[rf])
+        pseudo = None
+        if self.end_point:
+            # Newmark on the pseudo-accelerations, the true ones from the
+            # generalized-alpha relation (the trapezoidal rule: both the same).
+            beta, gamma, alpha_m, alpha_f = self.newmark
+            ab0, Ab0 = s0.pseudo if s0.pseudo is not None else (s0.a, s0.A)
+            ab, Ab = ab0.copy(), Ab0.copy()
+            h2b = beta * dt * dt
+            ab[tr] = (x1[tr] - s0.x[tr] - dt * s0.v[tr]
+                      - (0.5 - beta) * dt * dt * ab0[tr]) / h2b
+            v[tr] = s0.v[tr] + dt * ((1.0 - gamma) * ab0[tr] + gamma * ab[tr])
+            a[tr] = ((1.0 - alpha_m) * ab[tr] + alpha_m * ab0[tr]
+                     - alpha_f * s0.a[tr]) / (1.0 - alpha_f)
+            Ab[rf] = (Theta - dt * s0.W[rf] - (0.5 - beta) * dt * dt * Ab0[rf]) / h2b
+            W[rf] = s0.W[rf] + dt * ((1.0 - gamma) * Ab0[rf] + gamma * Ab[rf])
+            A[rf] = ((1.0 - alpha_m) * Ab[rf] + alpha_m * Ab0[rf]
+                     - alpha_f * s0.A[rf]) / (1.0 - alpha_f)
+            pseudo = (ab, Ab)
         else:
             v[tr] = 2.0 / dt * (x1[tr] - s0.x[tr]) - s0.v[tr]
             a[tr] = (v[tr] - s0.v[tr]) / dt
@@ -332,18 +363,18 @@ class Stepper:
         if model.hub_rotation_prescribed:
             R1 = R1.copy()
             R1[0], W[0], A[0] = dyn.hub_prescribed(model, inputs, t1)
-        return R1, v, W, a, A
+        return R1, v, W, a, A, pseudo
 
     # -- one Newton solve --------------------------------------------------------------------
     def _evaluate(self, s0, z, dt, inputs):
         model = self.model
         t1 = s0.t + dt
         x1m, R1m = z
-        R1m, vm, Wm, am, Am = self._master_rates(s0, x1m, R1m, dt, inputs, t1)
+        R1m, vm, Wm, am, Am, pseudo = self._master_rates(s0, x1m, R1m, dt, inputs, t1)
         maps = dyn.slave_maps(model, inputs, t1)
         x1, R1, v1, W1, a1, A1, arm1 = dyn.physical_kinematics(
             model, maps, x1m, R1m, vm, Wm, am, Am)
-        if self.scheme == 'trapezoidal':
+        if self.end_point:
             f_in, m_in = dyn.inertia_trapezoidal(model, R1, W1, a1, A1)
             f_int, m_int, _ = dyn.internal_forces(model, x1, R1)
             f_ext, m_ext = dyn.external_loads(model, t1, x1, R1)
@@ -382,7 +413,7 @@ class Stepper:
         scale = max(terms, (self.floor + roundoff) / tol)
         at_floor = bool((self.floor + roundoff) / tol > terms)
         data = dict(x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, arm=arm, r_x=r_x, r_m=r_m, m_in=m_in,
-                    x_arm=x_arm, strains=strains1, R_master=R1m)
+                    x_arm=x_arm, strains=strains1, R_master=R1m, pseudo=pseudo)
         return Evaluation(r=r, scale=float(scale), data=data, at_floor=at_floor)
 
     def _solve(self, s0, z, ev, dt):
@@ -423,15 +454,19 @@ class Stepper:
         """
         model = self.model
         d = ev.data
-        if self.scheme == 'trapezoidal':
-            c_K, c_M, c_arm = 1.0, 4.0 / dt ** 2, 1.0
+        if self.end_point:
+            beta, gamma, alpha_m, alpha_f = self.newmark
+            # d a / d x and d v / d x (the trapezoidal rule: 4/dt^2 and 2/dt).
+            c_M = (1.0 - alpha_m) / ((1.0 - alpha_f) * beta * dt * dt)
+            c_V = gamma / (beta * dt)
+            c_K, c_arm = 1.0, 1.0
             xK, RK = d['x'], d['R']
         else:
             c_K, c_M, c_arm = 0.5, 2.0 / dt ** 2, 0.5
             # The element tangents and rotational blocks are passed in below, so the
             # configuration argument of physical_tangent is not used for them here.
             xK, RK = d['x_arm'], d['R']
-        t_K = s0.t + (dt if self.scheme == 'trapezoidal' else 0.5 * dt)
+        t_K = s0.t + (dt if self.end_point else 0.5 * dt)
         R1, W1 = d['R'], d['W']
         J = model.J_nodes
         JW = np.einsum('pij,pj->pi', J, W1)
@@ -445,7 +480,7 @@ class Stepper:
                                             *self._element_turns(s0, d['R']))
         else:
             closed = self.settings.element_tangent == 'closed_form'
-            if self.scheme == 'trapezoidal':
+            if self.end_point:
                 fn = beam.closed_form_tangent if closed else beam.tangent
                 K_e = fn(model.ref, d['x'][el], d['R'][el])
             else:
@@ -454,11 +489,11 @@ class Stepper:
             if self.settings.tangent_reuse:
                 self._kept_K_e = K_e
                 self._kept_R = self._element_turns(s0, d['R'])
-        if self.scheme == 'trapezoidal':
-            # d/dth [R (J A + W x J W)], with dA = 4/dt^2 dTheta, dW = 2/dt dTheta,
+        if self.end_point:
+            # d/dth [R (J A + W x J W)], with dA = c_M dTheta, dW = c_V dTheta,
             # dTheta ~ R^T dth (right perturbation).
             gyro = skew(W1) @ J - skew(JW)
-            rot = (-skew(d['m_in']) + R1 @ (c_M * J + (2.0 / dt) * gyro) @ Rt)
+            rot = (-skew(d['m_in']) + R1 @ (c_M * J + c_V * gyro) @ Rt)
         else:
             # d/dth [(R J W)_n+1 / dt] with dW = 2/dt dTheta.
             rot = (-skew(dyn.spatial_angular_momentum(model, R1, W1)) / dt
@@ -482,7 +517,7 @@ class Stepper:
         """
         p = self.model.elements[:, 1]
         R_end = R1[p]
-        if self.scheme == 'trapezoidal':
+        if self.end_point:
             return R_end, R_end
         return R_end, dyn.mid_rotation(s0.R[p], R_end)
 
@@ -503,7 +538,7 @@ class Stepper:
             c, a_prev, A_prev = self._extrapolation(s0, dt)
             a_new = s0.a + c * (s0.a - a_prev)
             A_new = s0.A + c * (s0.A - A_prev)
-            if self.scheme == 'trapezoidal':
+            if self.end_point:
                 a_step = 0.5 * (s0.a + a_new)
                 A_step = 0.5 * (s0.A + A_new)
             else:
@@ -529,7 +564,7 @@ class Stepper:
         prev = s0.previous
         if prev is None or prev[0] <= 0.0 or s0.dt_last <= 0.0:
             return 0.0, s0.a, s0.A
-        if self.scheme == 'trapezoidal':
+        if self.end_point:
             c = dt / s0.dt_last
         else:
             c = (s0.dt_last + dt) / (s0.dt_last + prev[0])
@@ -547,7 +582,7 @@ class Stepper:
         mc = self._mc
         sc = model.scenario
         t1 = s0.t + dt
-        t_eval = t1 if mc.scheme == 0 else s0.t + 0.5 * dt
+        t_eval = t1 if mc.scheme != 1 else s0.t + 0.5 * dt
         th, th_d, th_dd = inputs.hinge_motion(t1)
         if model.hub_rotation_prescribed:
             hub_motion = np.array(inputs.hub_schedule.evaluate(t1), dtype=float)
@@ -562,7 +597,8 @@ class Stepper:
         strains = s0.strains
         if strains is None:
             strains = self._no_strains
-        state0 = (s0.x, s0.R, s0.v, s0.W, s0.a, s0.A, strains.Gamma, strains.K)
+        ab0, Ab0 = s0.pseudo if s0.pseudo is not None else (s0.a, s0.A)
+        state0 = (s0.x, s0.R, s0.v, s0.W, s0.a, s0.A, strains.Gamma, strains.K, ab0, Ab0)
         if self.predictor == 'extrapolated':
             c_ex, a_prev, A_prev = self._extrapolation(s0, dt)
         else:
@@ -592,11 +628,13 @@ class Stepper:
         # The node vectors are views of one array: freezing it freezes them all.
         nodes.setflags(write=False)
         R1.setflags(write=False)
-        x1, v1, W1, a1, A1, r_x, r_m, x_arm = nodes
+        x1, v1, W1, a1, A1, r_x, r_m, x_arm, ab1, Ab1 = nodes
+        pseudo = (ab1, Ab1) if mc.scheme == 2 else None
         return State.of_fields(
             t=s0.t + dt, x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, strains=strains,
             hub_angle=s0.hub_angle + turn, reaction_x=r_x, reaction_m=r_m, arm_origin=x_arm,
-            step_index=s0.step_index + 1, dt_last=dt, previous=(s0.dt_last, s0.a, s0.A)), res
+            step_index=s0.step_index + 1, dt_last=dt, previous=(s0.dt_last, s0.a, s0.A),
+            pseudo=pseudo), res
 
     def _try(self, s0, dt, inputs):
         if self.compiled:
@@ -631,8 +669,10 @@ class Stepper:
         s = State(t=s0.t + dt, x=d['x'], R=d['R'], v=d['v'], W=d['W'], a=d['a'], A=d['A'],
                   strains=strains, hub_angle=hub_angle, reaction_x=d['r_x'],
                   reaction_m=d['r_m'], arm_origin=d['x_arm'], step_index=s0.step_index + 1,
-                  dt_last=dt, previous=(s0.dt_last, s0.a, s0.A))
-        _freeze(s.x, s.R, s.v, s.W, s.a, s.A, s.reaction_x, s.reaction_m, s.arm_origin)
+                  dt_last=dt, previous=(s0.dt_last, s0.a, s0.A),
+                  pseudo=d['pseudo'] if self.scheme == 'generalized_alpha' else None)
+        _freeze(s.x, s.R, s.v, s.W, s.a, s.A, s.reaction_x, s.reaction_m, s.arm_origin,
+                *(s.pseudo or ()))
         return s
 
     def step(self, state, dt, inputs):
@@ -671,6 +711,28 @@ class Stepper:
 
 
 _ZERO3 = np.zeros(3)
+
+
+def newmark_parameters(settings):
+    """Return ``(beta, gamma, alpha_m, alpha_f)`` of the end-point schemes.
+
+    The trapezoidal rule: Newmark ``beta = 1/4``, ``gamma = 1/2``, no alphas. The
+    generalized-alpha scheme (Chung & Hulbert 1993, on the Lie group after Arnold & Bruls
+    2007), from the spectral radius at infinite frequency ``rho = solver.rho_inf``:
+    ``alpha_m = (2 rho - 1) / (rho + 1)``, ``alpha_f = rho / (rho + 1)``, ``gamma = 1/2 +
+    alpha_f - alpha_m``, ``beta = (gamma + 1/2)^2 / 4`` (second order, unconditionally
+    stable for linear problems; rho = 1 is the trapezoidal rule). None for the midpoint
+    scheme.
+    """
+    if settings.scheme == 'trapezoidal':
+        return (0.25, 0.5, 0.0, 0.0)
+    if settings.scheme != 'generalized_alpha':
+        return None
+    rho = settings.rho_inf
+    alpha_m = (2.0 * rho - 1.0) / (rho + 1.0)
+    alpha_f = rho / (rho + 1.0)
+    gamma = 0.5 + alpha_f - alpha_m
+    return (0.25 * (gamma + 0.5) ** 2, gamma, alpha_m, alpha_f)
 
 
 def _no_strains(mc):

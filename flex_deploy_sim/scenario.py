@@ -38,7 +38,7 @@ LOAD_TARGETS = ('hub', 'node')
 LOAD_FRAMES = ('N', 'B', 'S')
 INITIAL_DIRECTIONS = ('along_track', 'radial')
 INITIAL_RATES = ('lvlh', 'inertial')
-SCHEMES = ('trapezoidal', 'midpoint')
+SCHEMES = ('trapezoidal', 'midpoint', 'generalized_alpha')
 CONVERGENCE_TESTS = ('residual', 'increment')
 PREDICTORS = ('auto', 'report', 'second_order', 'extrapolated', 'constant')
 ELEMENT_TANGENTS = ('difference', 'closed_form')
@@ -65,7 +65,7 @@ _ORBIT_KEYS = ('altitude', 'mu', 'earth_radius', 'initial_direction', 'initial_r
                'gravity_gradient')
 _SOLVER_KEYS = ('scheme', 'dt', 'convergence', 'residual_tol', 'increment_tol',
                 'max_iterations', 'max_step_cuts', 'predictor', 'rotary_inertia',
-                'tangent_reuse', 'tangent_refresh', 'element_tangent')
+                'tangent_reuse', 'tangent_refresh', 'element_tangent', 'rho_inf')
 
 _E1 = (1.0, 0.0, 0.0)
 _E3 = (0.0, 0.0, 1.0)
@@ -334,6 +334,7 @@ class SolverSettings:
     tangent_reuse: int
     tangent_refresh: str
     element_tangent: str
+    rho_inf: float
 
     def to_dict(self):
         """Return the scenario mapping."""
@@ -672,7 +673,8 @@ def _solver(data, source):
         rotary_inertia=f.bool('rotary_inertia', True),
         tangent_reuse=f.int('tangent_reuse', 0, ge=0),
         tangent_refresh=f.enum('tangent_refresh', TANGENT_REFRESHES, 'iteration'),
-        element_tangent=f.enum('element_tangent', ELEMENT_TANGENTS, 'closed_form'))
+        element_tangent=f.enum('element_tangent', ELEMENT_TANGENTS, 'closed_form'),
+        rho_inf=f.float('rho_inf', 0.9, ge=0.0, le=1.0))
 
 
 def _validate(data, source, default_name):

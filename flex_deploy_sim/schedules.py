@@ -51,10 +51,10 @@ def join_path(where, key):
     return f'{where}.{key}' if where else str(key)
 
 
-def check_float(value, path, source, gt=None, ge=None):
+def check_float(value, path, source, gt=None, ge=None, le=None):
     """Return ``value`` as a finite float, or raise ScenarioError naming ``path``.
 
-    ``gt`` / ``ge``: optional strict / non-strict lower bound.
+    ``gt`` / ``ge``: optional strict / non-strict lower bound; ``le``: an upper bound.
     """
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ScenarioError(f'{path} must be a number, got {_describe(value)}', source, path)
@@ -65,6 +65,8 @@ def check_float(value, path, source, gt=None, ge=None):
         raise ScenarioError(f'{path} must be > {gt:g}, got {number!r}', source, path)
     if ge is not None and not number >= ge:
         raise ScenarioError(f'{path} must be >= {ge:g}, got {number!r}', source, path)
+    if le is not None and not number <= le:
+        raise ScenarioError(f'{path} must be <= {le:g}, got {number!r}', source, path)
     return number
 
 
@@ -125,12 +127,12 @@ class _Fields:
             return default
         return value
 
-    def float(self, key, default=REQUIRED, gt=None, ge=None):
+    def float(self, key, default=REQUIRED, gt=None, ge=None, le=None):
         """Return the value as a finite number, bounded as in :func:`check_float`."""
         value = self.raw(key, default)
         if value is default and default is not REQUIRED:
             return default
-        return check_float(value, self.path(key), self.source, gt=gt, ge=ge)
+        return check_float(value, self.path(key), self.source, gt=gt, ge=ge, le=le)
 
     def int(self, key, default=REQUIRED, ge=None):
         """Return an int, optionally ``>= ge``."""

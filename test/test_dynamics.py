@@ -3,6 +3,8 @@
 Each test names the quantity, its tolerance and where the reference comes from.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import references as ref
@@ -236,7 +238,7 @@ def test_trapezoidal_momentum_error_shrinks_as_dt_squared():
     assert 3.5 < errs[0] / errs[1] < 4.5
 
 
-@pytest.mark.parametrize('scheme', ['trapezoidal', 'midpoint'])
+@pytest.mark.parametrize('scheme', ['trapezoidal', 'midpoint', 'generalized_alpha'])
 def test_time_step_error_is_second_order(scheme):
     """Observed order of the hub angle at t = 40 s from dt = 0.4, 0.2, 0.1 s: 2 +- 0.2."""
     psi = [_hub_free_case(scheme, dt)[1][-1].hub_angle for dt in (0.4, 0.2, 0.1)]
@@ -473,3 +475,45 @@ def test_rigid_tip_is_the_rigid_chain_tip():
         d_tip, Q_tip = rigid_tip(model, angles)
         assert np.abs(d_tip - d[model.tip_node]).max() <= 1e-14 * max(1.0, np.abs(d).max())
         assert np.abs(Q_tip - Q[model.tip_node]).max() <= 1e-14
+
+
+# -- generalized-alpha ----------------------------------------------------------------------
+
+def test_generalized_alpha_parameters_and_its_trapezoidal_limit():
+    """Chung & Hulbert (1993) parameters; rho_inf = 1 is the trapezoidal rule.
+
+    alpha_m = (2 rho - 1)/(rho + 1), alpha_f = rho/(rho + 1), gamma = 1/2 + alpha_f -
+    alpha_m, beta = (gamma + 1/2)^2/4 (exact); with rho = 1 (alpha_m = alpha_f = 1/2,
+    gamma = 1/2, beta = 1/4) the pseudo-accelerations equal the true ones and the Case 1
+    hub angle equals the trapezoidal rule's over 200 s to 1e-10 rad (measured 1.1e-12).
+    """
+    from flex_deploy_sim.integrators import newmark_parameters
+    solver = load_scenario('case1_2bar_L1_iratio5').solver
+    for rho, want in ((1.0, (0.25, 0.5, 0.5, 0.5)), (0.0, (1.0, 1.5, -1.0, 0.0)),
+                      (0.9, ((0.5 + 0.9 / 1.9 - 0.8 / 1.9 + 0.5) ** 2 / 4.0,
+                             0.5 + 0.9 / 1.9 - 0.8 / 1.9, 0.8 / 1.9, 0.9 / 1.9))):
+        got = newmark_parameters(replace(solver, scheme='generalized_alpha', rho_inf=rho))
+        np.testing.assert_allclose(got, want, rtol=1e-15, atol=1e-15)
+    assert newmark_parameters(replace(solver, scheme='trapezoidal')) == (0.25, 0.5, 0.0, 0.0)
+    _, trap = run('case1_2bar_L1_iratio5', ['solver.scheme=trapezoidal'])
+    _, ga = run('case1_2bar_L1_iratio5', ['solver.scheme=generalized_alpha',
+                                          'solver.rho_inf=1.0'])
+    assert max(abs(a.hub_angle - b.hub_angle) for a, b in zip(trap, ga)) < 1e-10
+
+
+def test_generalized_alpha_dissipates_more_as_rho_inf_falls():
+    """Flying spaghetti, 200 s at dt = 0.1 s after the load: energy lost by the end.
+
+    Measured: 0.4 % (trapezoidal), 2.5 % (rho_inf 0.9), 38 % (rho_inf 0.5); required:
+    ordered so, above 20 % at 0.5, and never above the value after the load (+1 %).
+    """
+    loss = []
+    for over in (['solver.scheme=trapezoidal'],
+                 ['solver.scheme=generalized_alpha', 'solver.rho_inf=0.9'],
+                 ['solver.scheme=generalized_alpha', 'solver.rho_inf=0.5']):
+        _, obs = run('flying_spaghetti', over)
+        E = np.array([o.energy for o in obs if o.t > 2.5 + 1e-9])
+        assert np.all(np.isfinite(E)) and E.max() <= 1.01 * E[0]
+        loss.append(1.0 - E[-1] / E[0])
+    assert loss[0] < loss[1] < loss[2]
+    assert loss[2] > 0.2

@@ -49,6 +49,10 @@ CASES = [
                                'solver.predictor': 'extrapolated'}, 12),
     # Steps cut into 2 and 4 substeps (the extrapolation over unequal steps).
     ('flying_spaghetti', {'solver.max_iterations': 2}, 12),
+    ('case1_2bar_L1_iratio5', {'solver.scheme': 'generalized_alpha'}, 12),
+    ('spinup_kane', {'solver.scheme': 'generalized_alpha', 'solver.rho_inf': 0.5}, 12),
+    ('case2_2bar_L1_mratio02', {'solver.scheme': 'generalized_alpha'}, 8),
+    ('flying_spaghetti', {'solver.scheme': 'generalized_alpha', 'solver.rho_inf': 0.0}, 8),
 ]
 
 

@@ -215,6 +215,8 @@ def test_defaults_are_filled():
     assert (solver.residual_tol, solver.increment_tol) == (1e-8, 0.01)
     assert (solver.max_iterations, solver.max_step_cuts) == (25, 4)
     assert solver.predictor == 'auto' and solver.rotary_inertia is True
+    assert (solver.element_tangent, solver.tangent_refresh) == ('closed_form', 'iteration')
+    assert solver.rho_inf == 0.9
     assert s.hub.translation_fixed and s.hub.rotation_mode == 'free'
     assert s.hub.rotation_schedule is None
     held = _with({'bars[1].connection.initial_angle': 0.5},
@@ -328,7 +330,13 @@ BAD = [
     ('unknown model', _with({'model': 'flexible'}), ['model must be one of elastic, rigid',
                                                      "'flexible'"]),
     ('unknown scheme', _with({'solver.scheme': 'rk4'}),
-     ['solver.scheme must be one of trapezoidal, midpoint', "'rk4'"]),
+     ['solver.scheme must be one of trapezoidal, midpoint, generalized_alpha', "'rk4'"]),
+    ('rho_inf above 1', _with({'solver.rho_inf': 1.5}),
+     ['solver.rho_inf must be <= 1, got 1.5']),
+    ('rho_inf below 0', _with({'solver.rho_inf': -0.1}),
+     ['solver.rho_inf must be >= 0, got -0.1']),
+    ('unknown element tangent', _with({'solver.element_tangent': 'exact'}),
+     ['solver.element_tangent must be one of difference, closed_form', "'exact'"]),
     ('unknown connection type', _with({'bars[1].connection.type': 'slider'}),
      ['bars[1].connection.type must be one of clamp, free, hinge', "'slider'"]),
     ('unknown schedule type', _with({'bars[1].connection.schedule.type': 'linear'}),
