@@ -354,6 +354,34 @@ def print_table(rows):
             print('|' + '|'.join('-' * (w + 2) for w in widths) + '|')
 
 
+def compare(case, scenario, end, mesh, run_exudyn, exudyn_meshes, metric, mods):
+    """Run ours in every one of ``MODES`` and Exudyn's two solvers; return the results.
+
+    ``mesh`` labels our scenario's mesh; ``exudyn_meshes``: ``(elements per bar, label)``
+    pairs for ``run_exudyn(mods, n, solver, end)``; ``metric(res, ref)``: the metric column,
+    with deviations from ``ref`` (our full-Newton run; None for that run itself). Returns
+    ``(rows, ratios, exudyn_runs)``: table rows, ``(case, our mode, Exudyn run, ours/theirs
+    per step)`` and ``(label, result)`` of every Exudyn run.
+    """
+    rows, ratios, exudyn_runs = [], [], []
+    ref = best_of(REPEATS, ours, scenario, end)
+    rows.append(row(case, f'ours midpoint, {mesh}, full Newton', ref, metric(ref, None)))
+    per_step = {'full Newton': ref['wall'] / ref['steps']}
+    for mode in list(MODES)[1:]:
+        res = best_of(REPEATS, ours, scenario, end, mode)
+        rows.append(row(case, f'ours midpoint, {mode}', res, metric(res, ref)))
+        per_step[mode] = res['wall'] / res['steps']
+    for solver, name in (('trapezoidal', 'trapezoidal'), ('genalpha:0.9', 'gen-alpha 0.9')):
+        for n_el, label in exudyn_meshes:
+            res = best_of(REPEATS, run_exudyn, mods, n_el, solver, end)
+            tag = f'{name}, {label} GE2D'
+            exudyn_runs.append((tag, res))
+            rows.append(row(case, f'Exudyn {tag}', res, metric(res, ref)))
+            theirs = res['wall'] / max(res['steps'], 1)
+            ratios += [(case, mode, tag, per / theirs) for mode, per in per_step.items()]
+    return rows, ratios, exudyn_runs
+
+
 def main(argv=None):
     """Run the comparison and print the table; return the exit status."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -379,63 +407,35 @@ def main(argv=None):
     header = ['case', 'code / solver', 'dt [s]', 'steps', 'wall [s]', 'per step [ms]',
               'Newton it/step', 'Jacobians/step', 'metric', 'status']
     rows = [header]
-    ratios = []
-    exu_spin, exu_case = [], []
+
+    def spin_metric(res, ref):
+        tip, tpk = peak(res)
+        text = f'tip min {tip:.5f} m at {tpk:.2f} s'
+        if ref is not None:
+            ref_tip = peak(ref)[0]
+            text += f' ({100 * (tip - ref_tip) / abs(ref_tip):+.4f} %)'
+        return text
+
+    def hub_metric(res, ref):
+        hub = hub_at(res, times)
+        text = 'hub ' + ', '.join(f'{v:.5f} @ {tq:g} s' for v, tq in zip(hub, times))
+        if ref is not None:
+            text += ' (' + ', '.join(f'{100 * (v - r) / abs(r):+.4f} %'
+                                     for v, r in zip(hub, hub_at(ref, times))) + ')'
+        return text
 
     print(f'spin-up: ours (midpoint, 8 three-node elements) to {end_spin:g} s ...', flush=True)
-    ref = best_of(REPEATS, ours, SPINUP, end_spin)
-    ref_tip, ref_tpk = peak(ref)
-    rows.append(row('spin-up', 'ours midpoint, 8 quadratic (3D), full Newton', ref,
-                    f'tip min {ref_tip:.5f} m at {ref_tpk:.2f} s'))
-    ours_per = {'full Newton': ref['wall'] / ref['steps']}
-    for mode in list(MODES)[1:]:
-        res = best_of(REPEATS, ours, SPINUP, end_spin, mode)
-        tip, tpk = peak(res)
-        rows.append(row('spin-up', f'ours midpoint, {mode}', res,
-                        f'tip min {tip:.5f} m at {tpk:.2f} s '
-                        f'({100 * (tip - ref_tip) / abs(ref_tip):+.4f} %)'))
-        ours_per[mode] = res['wall'] / res['steps']
-    for solver, label in (('trapezoidal', 'trapezoidal'), ('genalpha:0.9', 'gen-alpha 0.9')):
-        for n_el in (8, 16):
-            res = best_of(REPEATS, exudyn_spinup, mods, n_el, solver, end_spin)
-            exu_spin.append((f'{label}, {n_el} GE2D', res))
-            tip, tpk = peak(res)
-            dev = 100 * (tip - ref_tip) / abs(ref_tip)
-            rows.append(row('spin-up', f'Exudyn {label}, {n_el} GE2D', res,
-                            f'tip min {tip:.5f} m at {tpk:.2f} s ({dev:+.3f} %)'))
-            for mode, per in ours_per.items():
-                ratios.append(('spin-up', mode, f'{label}, {n_el} GE2D',
-                               per / (res['wall'] / max(res['steps'], 1))))
-
+    more, spin_ratios, exu_spin = compare(
+        'spin-up', SPINUP, end_spin, '8 quadratic (3D)', exudyn_spinup,
+        ((8, '8'), (16, '16')), spin_metric, mods)
+    rows += more
     print(f'Case 1: ours (midpoint, 4 three-node elements per bar) to {end_case:g} s ...',
           flush=True)
-    ref = best_of(REPEATS, ours, CASE1, end_case)
-    ref_hub = hub_at(ref, times)
-
-    def hub_metric(values):
-        return ', '.join(f'{v:.5f} @ {tq:g} s' for v, tq in zip(values, times))
-
-    rows.append(row('Case 1', 'ours midpoint, 4+4 quadratic (3D), full Newton', ref,
-                    'hub ' + hub_metric(ref_hub)))
-    ours_per = {'full Newton': ref['wall'] / ref['steps']}
-    for mode in list(MODES)[1:]:
-        res = best_of(REPEATS, ours, CASE1, end_case, mode)
-        hub = hub_at(res, times)
-        dev = ', '.join(f'{100 * (v - r) / abs(r):+.4f} %' for v, r in zip(hub, ref_hub))
-        rows.append(row('Case 1', f'ours midpoint, {mode}', res,
-                        f'hub {hub_metric(hub)} ({dev})'))
-        ours_per[mode] = res['wall'] / res['steps']
-    for solver, label in (('trapezoidal', 'trapezoidal'), ('genalpha:0.9', 'gen-alpha 0.9')):
-        for n_el in (4, 8):
-            res = best_of(REPEATS, exudyn_case1, mods, n_el, solver, end_case)
-            exu_case.append((f'{label}, {n_el}+{n_el} GE2D', res))
-            hub = hub_at(res, times)
-            dev = ', '.join(f'{100 * (v - r) / abs(r):+.3f} %' for v, r in zip(hub, ref_hub))
-            rows.append(row('Case 1', f'Exudyn {label}, {n_el}+{n_el} GE2D', res,
-                            f'hub {hub_metric(hub)} ({dev})'))
-            for mode, per in ours_per.items():
-                ratios.append(('Case 1', mode, f'{label}, {n_el}+{n_el} GE2D',
-                               per / (res['wall'] / max(res['steps'], 1))))
+    more, case_ratios, exu_case = compare(
+        'Case 1', CASE1, end_case, '4+4 quadratic (3D)', exudyn_case1,
+        ((4, '4+4'), (8, '8+8')), hub_metric, mods)
+    rows += more
+    ratios = spin_ratios + case_ratios
 
     print()
     print_table(rows)
