@@ -229,11 +229,16 @@ def test_midpoint_conserves_momentum_with_the_hub_free():
     assert np.abs(P).max() < 1e-9 * scale / sim.model.L_char
 
 
-def test_trapezoidal_momentum_error_shrinks_as_dt_squared():
-    """Trapezoidal rule, hub free: max |L| over 40 s falls by 4 (3.5..4.5) per halving of dt."""
+@pytest.mark.parametrize('scheme', ['trapezoidal', 'generalized_alpha'])
+def test_end_point_momentum_error_shrinks_as_dt_squared(scheme):
+    """Hub free: max |L| over 40 s falls by 4 (3.5..4.5) per halving of dt (measured 4.00).
+
+    The trapezoidal rule and generalized-alpha (rho_inf 0.9) conserve momentum only to
+    O(dt^2).
+    """
     errs = []
     for dt in (0.4, 0.2):
-        _, obs = _hub_free_case('trapezoidal', dt)
+        _, obs = _hub_free_case(scheme, dt)
         errs.append(max(np.linalg.norm(o.angular_momentum_N) for o in obs))
     assert 3.5 < errs[0] / errs[1] < 4.5
 
