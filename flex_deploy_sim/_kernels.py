@@ -362,7 +362,8 @@ def _perturbed_psi(Re, a, Ra, psi_b, rel, tmp, Rr, psi):
                 Rr[p, c] = Ra[p, c]
         for i in range(3):
             if i == 1:
-                _relative_row(Rr, Rr.reshape((1, 3, 3)), 0, rel, tmp, psi, 1)
+                _relative_row(Rr, Rr.reshape((1, 3, 3)), np.int64(0), rel, tmp, psi,
+                              np.int64(1))
             else:
                 _relative_row(Rr, Re, i, rel, tmp, psi, i)
     else:
@@ -370,7 +371,7 @@ def _perturbed_psi(Re, a, Ra, psi_b, rel, tmp, Rr, psi):
             for c in range(3):
                 Rr[p, c] = Re[1, p, c]
                 psi[p, c] = psi_b[p, c]
-        _relative_row(Rr, Ra.reshape((1, 3, 3)), 0, rel, tmp, psi, a)
+        _relative_row(Rr, Ra.reshape((1, 3, 3)), np.int64(0), rel, tmp, psi, a)
 
 
 @njit(cache=True)

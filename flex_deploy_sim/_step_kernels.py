@@ -1058,7 +1058,12 @@ def _turn(mc, R0, R1):
 
 @njit(cache=True)
 def _result(mc, code, its, n_fresh, wk, R0):
-    """Return ``newton_step``'s result: the node vectors of ``wk`` packed in one array."""
+    """Return ``newton_step``'s result: the node vectors of ``wk`` packed in one array.
+
+    Callers pass ``code`` as ``np.int64(CODE)``, and booleans to ``_factor_at`` as
+    ``np.bool_``: numba compiles a called function once per distinct literal argument, and
+    the six reason codes and two flags as literals cost some 25 s of the first compilation.
+    """
     P = wk[2].shape[0]
     out = np.empty((10, P, 3))
     for k, src in enumerate((wk[2], wk[4], wk[5], wk[6], wk[7], wk[9], wk[10], wk[12],
@@ -1148,14 +1153,14 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
         hist[n_hist] = rn
         n_hist += 1
         if not math.isfinite(rn):
-            return _result(mc, FAIL_NONFINITE_RESIDUAL, it, n_fresh, wk, R0)
+            return _result(mc, np.int64(FAIL_NONFINITE_RESIDUAL), it, n_fresh, wk, R0)
         if rn <= mc.residual_tol * scale and (
                 wk[16][2] == 0.0 or it == 0 or ratio_last * ratio_last <= mc.residual_tol):
-            return _result(mc, CONVERGED_RESIDUAL, it, n_fresh, wk, R0)
+            return _result(mc, np.int64(CONVERGED_RESIDUAL), it, n_fresh, wk, R0)
         if it > 0 and rn >= 0.5 * hist[n_hist - 2] and (
                 rn <= STALL_FACTOR * mc.residual_tol * scale
                 or (ratio_last < 1e-12 and rn <= FLOOR_LIMIT * scale)):
-            return _result(mc, CONVERGED_FLOOR, it, n_fresh, wk, R0)
+            return _result(mc, np.int64(CONVERGED_FLOOR), it, n_fresh, wk, R0)
         if it == mc.max_iterations:
             break
         fresh = True
@@ -1164,11 +1169,11 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
             if refresh:
                 # The kept element tangents turned with the elements, the rest of the
                 # tangent (inertia, loads, clamp terms) exact here: refactorised once a step.
-                kept_ok = _factor_at(mc, s0, step, wk, buf, own, True)
+                kept_ok = _factor_at(mc, s0, step, wk, buf, own, np.bool_(True))
                 refresh = False
             _solve_into(mc, own, kept_ok, wk[15], dz)
         else:
-            ok = _factor_at(mc, s0, step, wk, buf, own, False)
+            ok = _factor_at(mc, s0, step, wk, buf, own, np.bool_(False))
             n_fresh += 1
             if mc.tangent_reuse > 0 or mc.once_per_step:
                 have_kept = True
@@ -1179,7 +1184,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
             _apply(mc, wk[0], wk[1], dz, wn[0], wn[1])
             _evaluate(mc, s0, step, wn, tmp)
         if not fresh and not (good and wn[16][0] <= CONTRACTION * rn):
-            ok = _factor_at(mc, s0, step, wk, buf, own, False)
+            ok = _factor_at(mc, s0, step, wk, buf, own, np.bool_(False))
             n_fresh += 1
             kept_ok = ok
             _solve_into(mc, own, ok, wk[15], dz)
@@ -1188,7 +1193,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
                 _apply(mc, wk[0], wk[1], dz, wn[0], wn[1])
                 _evaluate(mc, s0, step, wn, tmp)
         if not good:
-            return _result(mc, FAIL_NONFINITE_INCREMENT, it + 1, n_fresh, wk, R0)
+            return _result(mc, np.int64(FAIL_NONFINITE_INCREMENT), it + 1, n_fresh, wk, R0)
         wk, wn = wn, wk
         s = 0.0
         for i in range(n):
@@ -1198,9 +1203,9 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
             rn = wk[16][0]
             hist[n_hist] = rn
             if math.isfinite(rn):
-                return _result(mc, CONVERGED_INCREMENT, it + 1, n_fresh, wk, R0)
-            return _result(mc, FAIL_NONFINITE_RESIDUAL, it + 1, n_fresh, wk, R0)
-    return _result(mc, FAIL_ITERATIONS, mc.max_iterations, n_fresh, wk, R0)
+                return _result(mc, np.int64(CONVERGED_INCREMENT), it + 1, n_fresh, wk, R0)
+            return _result(mc, np.int64(FAIL_NONFINITE_RESIDUAL), it + 1, n_fresh, wk, R0)
+    return _result(mc, np.int64(FAIL_ITERATIONS), mc.max_iterations, n_fresh, wk, R0)
 
 
 @njit(cache=True)
