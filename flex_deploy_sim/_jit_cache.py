@@ -34,19 +34,19 @@ def source_digest():
 def cache_dir(digest=None):
     """Return the directory of the compiled functions' cache for ``digest`` (``Path``).
 
-    ``$NUMBA_CACHE_DIR/flex_deploy_sim-<digest>`` when the user set ``NUMBA_CACHE_DIR``;
-    else the package's ``__pycache__/numba-<digest>`` when the package directory is
-    writable, or ``$XDG_CACHE_HOME`` (default ``~/.cache``)
-    ``/flex_deploy_sim/numba-<digest>``.
+    The package's ``__pycache__/numba-<digest>`` when the package directory is writable;
+    else ``$NUMBA_CACHE_DIR`` (when the user set it) or ``$XDG_CACHE_HOME`` (default
+    ``~/.cache``) ``/flex_deploy_sim-<install>/numba-<digest>``, with ``<install>`` a hash
+    of the package's directory, so that two installs do not remove each other's caches.
+    ``NUMBA_CACHE_DIR`` also wins over a writable package directory.
     """
     digest = digest or source_digest()
     user = os.environ.get('NUMBA_CACHE_DIR')
-    if user:
-        return Path(user) / f'flex_deploy_sim-{digest}'
-    if os.access(_PACKAGE_DIR, os.W_OK):
+    if not user and os.access(_PACKAGE_DIR, os.W_OK):
         return _PACKAGE_DIR / '__pycache__' / f'numba-{digest}'
-    base = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache')
-    return base / 'flex_deploy_sim' / f'numba-{digest}'
+    base = Path(user or os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache')
+    install = hashlib.sha256(str(_PACKAGE_DIR).encode()).hexdigest()[:8]
+    return base / f'flex_deploy_sim-{install}' / f'numba-{digest}'
 
 
 CACHE_DIR = cache_dir()

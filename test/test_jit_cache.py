@@ -36,9 +36,11 @@ def test_digest_follows_every_compiled_source(tmp_path, monkeypatch):
 
 
 def test_cache_locations(tmp_path, monkeypatch):
-    """NUMBA_CACHE_DIR is honoured (a subdirectory per digest), else the package's cache."""
+    """NUMBA_CACHE_DIR is honoured (per install, then per digest), else the package's."""
     monkeypatch.setenv('NUMBA_CACHE_DIR', str(tmp_path))
-    assert _jit_cache.cache_dir('abc') == tmp_path / 'flex_deploy_sim-abc'
+    where = _jit_cache.cache_dir('abc')
+    assert where.name == 'numba-abc' and where.parent.parent == tmp_path
+    assert where.parent.name.startswith('flex_deploy_sim-')
     monkeypatch.delenv('NUMBA_CACHE_DIR')
     where = _jit_cache.cache_dir('abc')
     assert where.name == 'numba-abc'
