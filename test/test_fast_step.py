@@ -259,3 +259,25 @@ def test_state_of_fields_equals_the_constructor():
     values.pop('previous')
     with pytest.raises(TypeError, match='previous'):
         integrators.State.of_fields(**values)
+
+
+def test_one_tangent_per_step_gives_the_full_newton_answer():
+    """``tangent_refresh: step`` reuses the step's tangent and converges to the same state.
+
+    Spin-up, 20 s at dt = 0.01 s: fewer factorisations than Newton iterations (measured
+    1.02 against 1.18 a step, full Newton 1.12 and 1.12), the tip deflection's peak equal
+    to full Newton's to 1e-6 relative (the Newton tolerance is 1e-8 of the force scale).
+    """
+    runs = {}
+    for refresh in ('iteration', 'step'):
+        sim = Simulation('spinup_kane', {'solver.tangent_refresh': refresh})
+        its, tips = 0, []
+        while not sim.finished:
+            sim.advance()
+            its += sim.last_report.iterations
+            tips.append(sim.observe().tip_deflection)
+        runs[refresh] = (its, sim.stepper.n_factorisations, min(tips))
+    its, n_fact, peak = runs['step']
+    assert n_fact < its
+    assert runs['iteration'][0] == runs['iteration'][1]
+    assert abs(peak - runs['iteration'][2]) <= 1e-6 * abs(peak)
