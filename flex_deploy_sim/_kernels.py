@@ -804,20 +804,6 @@ def closed_form_from_geometry(Rgm, dxm, Rg1, dx1, Gam1, Kap1, G0s, K0s, spin, el
 
 
 @njit(cache=True)
-def _end_geometry(x, R, N, dN_ds, Gamma0, K0, Gam, Kap, Rg, dx):
-    """Strains, Gauss-point rotations and x' of elements ``x``, ``R`` into the outputs."""
-    psi = np.empty((3, 3))
-    rel = np.empty((3, 3))
-    tmp = np.empty(3)
-    for e in range(x.shape[0]):
-        Re = R[e]
-        for i in range(3):
-            _relative_row(Re[1], Re, i, rel, tmp, psi, i)
-        _strains_psi(Re[1], psi, x[e], N, dN_ds[e], Gamma0[e], K0[e], Gam[e], Kap[e], Rg[e],
-                     dx[e])
-
-
-@njit(cache=True)
 def closed_form_tangent(x, R, C_N, C_M, N, dN_ds, Gamma0, K0, wj):
     """Return the closed-form element tangents (n_el, 18, 18) of the internal forces.
 
@@ -831,12 +817,7 @@ def closed_form_tangent(x, R, C_N, C_M, N, dN_ds, Gamma0, K0, wj):
     (``beam.closed_form_tangent``). Arguments as ``tangent`` without the steps.
     """
     n_el = x.shape[0]
-    n_gp = N.shape[0]
-    Gam = np.empty((n_el, n_gp, 3))
-    Kap = np.empty((n_el, n_gp, 3))
-    Rg = np.empty((n_el, n_gp, 3, 3))
-    dx = np.empty((n_el, n_gp, 3))
-    _end_geometry(x, R, N, dN_ds, Gamma0, K0, Gam, Kap, Rg, dx)
+    Gam, Kap, Rg, dx = strains(R, x, N, dN_ds, Gamma0, K0)
     spin = np.zeros((3 * n_el, 3, 3))
     for p in range(3 * n_el):
         for c in range(3):
@@ -861,11 +842,7 @@ def closed_form_averaged_tangent(x0, R0, x1, R1, G0s, K0s, C_N, C_M, N, dN_ds, G
     """
     n_el = x0.shape[0]
     n_gp = N.shape[0]
-    Gam = np.empty((n_el, n_gp, 3))
-    Kap = np.empty((n_el, n_gp, 3))
-    Rg1 = np.empty((n_el, n_gp, 3, 3))
-    dx1 = np.empty((n_el, n_gp, 3))
-    _end_geometry(x1, R1, N, dN_ds, Gamma0, K0, Gam, Kap, Rg1, dx1)
+    Gam, Kap, Rg1, dx1 = strains(R1, x1, N, dN_ds, Gamma0, K0)
     Rgm = np.empty((n_el, n_gp, 3, 3))
     dxm = np.empty((n_el, n_gp, 3))
     xm = np.empty((3, 3))

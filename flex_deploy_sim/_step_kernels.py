@@ -218,6 +218,19 @@ def _mass_times(mc, u, out):
 
 
 @njit(cache=True)
+def _newmark(dq, v0, ab0, a0, dt, newmark):
+    """Return ``(a_bar_1, v_1, a_1)`` of one coordinate (``integrators.newmark_update``).
+
+    ``dq``: its increment over the step (``x_1 - x_0``, or a component of ``Theta``).
+    """
+    beta, gamma, alpha_m, alpha_f = newmark
+    ab1 = (dq - dt * v0 - (0.5 - beta) * dt * dt * ab0) / (beta * dt * dt)
+    v1 = v0 + dt * ((1.0 - gamma) * ab0 + gamma * ab1)
+    a1 = ((1.0 - alpha_m) * ab1 + alpha_m * ab0 - alpha_f * a0) / (1.0 - alpha_f)
+    return ab1, v1, a1
+
+
+@njit(cache=True)
 def _evaluate(mc, s0, step, wk, tmp):
     """Evaluate the step equations at the iterate in ``wk[0]``, ``wk[1]``; fill ``wk``.
 
@@ -235,13 +248,11 @@ def _evaluate(mc, s0, step, wk, tmp):
     th = np.empty(3)
     rel = np.empty((3, 3))
     ab1, Ab1 = wk[23], wk[24]
-    beta, gamma, alpha_m, alpha_f = mc.newmark
     w3 = np.empty(3)
     u3 = np.empty(3)
     q3 = np.empty(3)
     g3 = np.empty(3)
     # Master rates (Stepper._master_rates).
-    h2b = beta * dt * dt
     for p in range(P):
         for c in range(3):
             vm[p, c] = v0[p, c]
@@ -253,14 +264,8 @@ def _evaluate(mc, s0, step, wk, tmp):
         if mc.tr_free[p]:
             for c in range(3):
                 if trap:
-                    # Newmark on the pseudo-acceleration ab, the true one from the
-                    # generalized-alpha relation (the trapezoidal rule: ab = a).
-                    ab1[p, c] = (zx[p, c] - x0[p, c] - dt * v0[p, c]
-                                 - (0.5 - beta) * dt * dt * ab0[p, c]) / h2b
-                    vm[p, c] = v0[p, c] + dt * ((1.0 - gamma) * ab0[p, c]
-                                                + gamma * ab1[p, c])
-                    am[p, c] = ((1.0 - alpha_m) * ab1[p, c] + alpha_m * ab0[p, c]
-                                - alpha_f * a0[p, c]) / (1.0 - alpha_f)
+                    ab1[p, c], vm[p, c], am[p, c] = _newmark(
+                        zx[p, c] - x0[p, c], v0[p, c], ab0[p, c], a0[p, c], dt, mc.newmark)
                 else:
                     vm[p, c] = 2.0 / dt * (zx[p, c] - x0[p, c]) - v0[p, c]
                     am[p, c] = (vm[p, c] - v0[p, c]) / dt
@@ -270,12 +275,8 @@ def _evaluate(mc, s0, step, wk, tmp):
                 wk[22][p, c] = th[c]
             for c in range(3):
                 if trap:
-                    Ab1[p, c] = (th[c] - dt * W0[p, c]
-                                 - (0.5 - beta) * dt * dt * Ab0[p, c]) / h2b
-                    Wm[p, c] = W0[p, c] + dt * ((1.0 - gamma) * Ab0[p, c]
-                                                + gamma * Ab1[p, c])
-                    Am[p, c] = ((1.0 - alpha_m) * Ab1[p, c] + alpha_m * Ab0[p, c]
-                                - alpha_f * A0[p, c]) / (1.0 - alpha_f)
+                    Ab1[p, c], Wm[p, c], Am[p, c] = _newmark(
+                        th[c], W0[p, c], Ab0[p, c], A0[p, c], dt, mc.newmark)
                 else:
                     Wm[p, c] = 2.0 / dt * th[c] - W0[p, c]
                     Am[p, c] = (Wm[p, c] - W0[p, c]) / dt

@@ -338,19 +338,12 @@ class Stepper:
         if self.end_point:
             # Newmark on the pseudo-accelerations, the true ones from the
             # generalized-alpha relation (the trapezoidal rule: both the same).
-            beta, gamma, alpha_m, alpha_f = self.newmark
             ab0, Ab0 = s0.pseudo if s0.pseudo is not None else (s0.a, s0.A)
             ab, Ab = ab0.copy(), Ab0.copy()
-            h2b = beta * dt * dt
-            ab[tr] = (x1[tr] - s0.x[tr] - dt * s0.v[tr]
-                      - (0.5 - beta) * dt * dt * ab0[tr]) / h2b
-            v[tr] = s0.v[tr] + dt * ((1.0 - gamma) * ab0[tr] + gamma * ab[tr])
-            a[tr] = ((1.0 - alpha_m) * ab[tr] + alpha_m * ab0[tr]
-                     - alpha_f * s0.a[tr]) / (1.0 - alpha_f)
-            Ab[rf] = (Theta - dt * s0.W[rf] - (0.5 - beta) * dt * dt * Ab0[rf]) / h2b
-            W[rf] = s0.W[rf] + dt * ((1.0 - gamma) * Ab0[rf] + gamma * Ab[rf])
-            A[rf] = ((1.0 - alpha_m) * Ab[rf] + alpha_m * Ab0[rf]
-                     - alpha_f * s0.A[rf]) / (1.0 - alpha_f)
+            ab[tr], v[tr], a[tr] = newmark_update(x1[tr] - s0.x[tr], s0.v[tr], ab0[tr],
+                                                  s0.a[tr], dt, self.newmark)
+            Ab[rf], W[rf], A[rf] = newmark_update(Theta, s0.W[rf], Ab0[rf], s0.A[rf], dt,
+                                                  self.newmark)
             pseudo = (ab, Ab)
         else:
             v[tr] = 2.0 / dt * (x1[tr] - s0.x[tr]) - s0.v[tr]
@@ -711,6 +704,22 @@ class Stepper:
 
 
 _ZERO3 = np.zeros(3)
+
+
+def newmark_update(dq, v0, ab0, a0, dt, newmark):
+    """Return ``(a_bar_1, v_1, a_1)`` of the end-point schemes from the increment ``dq``.
+
+    Newmark on the pseudo-accelerations, ``dq = dt v_0 + dt^2 ((1/2 - beta) a_bar_0 +
+    beta a_bar_1)``, ``v_1 = v_0 + dt ((1 - gamma) a_bar_0 + gamma a_bar_1)``, and the true
+    accelerations from ``(1 - alpha_m) a_bar_1 + alpha_m a_bar_0 = (1 - alpha_f) a_1 +
+    alpha_f a_0`` (the trapezoidal rule: ``a_bar = a``). ``dq``: ``x_1 - x_0`` or the
+    rotation increment ``Theta``; ``newmark``: ``newmark_parameters``.
+    """
+    beta, gamma, alpha_m, alpha_f = newmark
+    ab1 = (dq - dt * v0 - (0.5 - beta) * dt * dt * ab0) / (beta * dt * dt)
+    v1 = v0 + dt * ((1.0 - gamma) * ab0 + gamma * ab1)
+    a1 = ((1.0 - alpha_m) * ab1 + alpha_m * ab0 - alpha_f * a0) / (1.0 - alpha_f)
+    return ab1, v1, a1
 
 
 def newmark_parameters(settings):
