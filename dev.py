@@ -136,7 +136,7 @@ def main_job(venv_python, env):
     """
     scenario = 'case1_2bar_L1_iratio5'
     probe = subprocess.run(
-        [str(venv_python), '-c', 'from flex_deploy_sim.scenario import load_scenario; '
+        [str(venv_python), '-c', 'from flex_deploy_sim.scenario.loader import load_scenario; '
          f'print(load_scenario({scenario!r}).duration)'],
         env=env, cwd=ROOT, capture_output=True, text=True)
     if probe.returncode != 0:
@@ -146,7 +146,7 @@ def main_job(venv_python, env):
     runs = ROOT / 'runs'
     runs.mkdir(exist_ok=True)
     path = runs / time.strftime('main_%Y%m%d_%H%M%S.mcap')
-    cmd = [str(venv_python), '-m', 'flex_deploy_sim.sim_node', '--ros-args',
+    cmd = [str(venv_python), '-m', 'flex_deploy_sim.ros.sim_node', '--ros-args',
            '--params-file', str(ROOT / 'config' / 'sim_node.yaml'),
            '-p', f'scenario:={scenario}', '-p', f'duration:={duration!r}',
            '-p', 'real_time_factor:=0.0', '-p', f'record_path:={path}']

@@ -29,6 +29,8 @@
   <!-- threadpoolctl caps BLAS at one thread for the small dense factorisations. -->
   <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- figures of the study commands -->
+  <exec_depend>python3-matplotlib</exec_depend>
   <!-- The MCAP Python library (PyPI: mcap) has no system package. The rosdep key used here
        follows the pip-key convention (python3-<name>-pip); python3-mcap-pip was requested in
        ros/rosdistro#46833. Packages with pip keys cannot be released on the ROS buildfarm, so

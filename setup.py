@@ -38,8 +38,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sim_node = flex_deploy_sim.sim_node:main',
-            'replay = flex_deploy_sim.replay:main',
+            'sim_node = flex_deploy_sim.ros.sim_node:main',
+            'replay = flex_deploy_sim.ros.replay:main',
         ],
     },
 )

@@ -23,8 +23,8 @@ import time
 
 import numpy as np
 
-from flex_deploy_sim.integrators import Stepper
 from flex_deploy_sim.simulation import Simulation
+from flex_deploy_sim.solver.integrators import Stepper
 
 
 def timed_run(name, overrides, until=None, compiled=None):

@@ -52,8 +52,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flex_deploy_sim.observables import observe  # noqa: E402
-from flex_deploy_sim.scenario import load_scenario  # noqa: E402
+from flex_deploy_sim.fem.observables import observe  # noqa: E402
+from flex_deploy_sim.scenario.loader import load_scenario  # noqa: E402
 from flex_deploy_sim.simulation import Simulation  # noqa: E402
 
 SPINUP = 'spinup_kane'

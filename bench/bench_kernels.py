@@ -27,10 +27,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flex_deploy_sim import _kernels, beam  # noqa: E402
-from flex_deploy_sim.model import build_model  # noqa: E402
-from flex_deploy_sim.rotations import exp_so3  # noqa: E402
-from flex_deploy_sim.scenario import load_scenario  # noqa: E402
+from flex_deploy_sim.fem import _kernels, beam  # noqa: E402
+from flex_deploy_sim.fem.model import build_model  # noqa: E402
+from flex_deploy_sim.fem.rotations import exp_so3  # noqa: E402
+from flex_deploy_sim.scenario.loader import load_scenario  # noqa: E402
 
 BASELINE = 'e67bdbf'
 

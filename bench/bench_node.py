@@ -33,11 +33,11 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 
-from flex_deploy_sim import messages  # noqa: E402
-from flex_deploy_sim import outputs  # noqa: E402
-from flex_deploy_sim.modes import compute_modes  # noqa: E402
-from flex_deploy_sim.recorder import McapRecorder  # noqa: E402
-from flex_deploy_sim.sim_node import message_class, SimNode  # noqa: E402
+from flex_deploy_sim.fem.modes import compute_modes  # noqa: E402
+from flex_deploy_sim.recording.recorder import McapRecorder  # noqa: E402
+from flex_deploy_sim.ros import messages  # noqa: E402
+from flex_deploy_sim.ros import outputs  # noqa: E402
+from flex_deploy_sim.ros.sim_node import message_class, SimNode  # noqa: E402
 from flex_deploy_sim.simulation import Simulation  # noqa: E402
 
 SCENARIO = 'case1_2bar_L1_iratio5'

@@ -18,8 +18,8 @@ import os
 
 import numpy as np
 
-from flex_deploy_sim.batch import csv_header, run_batch
 from flex_deploy_sim.resources import bundled_scenarios
+from flex_deploy_sim.studies.batch import csv_header, run_batch
 
 TIMES = (25.0, 50.0, 100.0, 150.0, 200.0)
 

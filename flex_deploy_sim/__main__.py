@@ -2,7 +2,7 @@
 
 import sys
 
-from flex_deploy_sim.cli import main
+from flex_deploy_sim.studies.cli import main
 
 
 if __name__ == '__main__':

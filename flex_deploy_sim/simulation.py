@@ -5,13 +5,22 @@ The batch command, the ROS node and the recorder all drive the physics through
 the same code path.
 """
 
-from flex_deploy_sim.dynamics import Inputs
 from flex_deploy_sim.errors import ConvergenceError
-from flex_deploy_sim.integrators import initial_state, Stepper
+from flex_deploy_sim.fem.dynamics import Inputs
+from flex_deploy_sim.fem.model import build_model
+from flex_deploy_sim.fem.observables import observe
 from flex_deploy_sim.jit import limit_blas_threads
-from flex_deploy_sim.model import build_model
-from flex_deploy_sim.observables import observe
-from flex_deploy_sim.scenario import load_scenario, Scenario
+from flex_deploy_sim.reduced import make_reduced_stepper
+from flex_deploy_sim.scenario.loader import load_scenario, Scenario
+from flex_deploy_sim.solver.integrators import initial_state, Stepper
+
+
+def make_stepper(model, scenario):
+    """Return the integrator of ``scenario``: the full model's, or the ``reduced:`` one."""
+    reduced = scenario.reduced
+    if reduced is None:
+        return Stepper(model, scenario.solver)
+    return make_reduced_stepper(model, reduced, scenario.solver)
 
 
 def default_inputs(scenario):
@@ -43,8 +52,29 @@ class Simulation:
             scenario = load_scenario(scenario, overrides)
         self.scenario = scenario
         self.model = build_model(scenario)
-        self.stepper = Stepper(self.model, scenario.solver)
+        self.stepper = make_stepper(self.model, scenario)
         self.reset()
+
+    @property
+    def reduced(self):
+        """True when a reduced-basis integrator steps the scenario (its ``reduced:`` block)."""
+        return self.scenario.reduced is not None
+
+    def reduced_coordinates(self):
+        """Return the reduced coordinates of the current state (1-D array), or None.
+
+        None for the full model. For a reduced-basis integrator: its coordinates (see
+        ``basis_description``), published by the node on its modal-amplitudes topic.
+        """
+        if not self.reduced:
+            return None
+        return self.stepper.reduced_coordinates(self.state)
+
+    def basis_description(self):
+        """Return a one-line description of the reduced basis in use (str), or None."""
+        if not self.reduced:
+            return None
+        return self.stepper.describe()
 
     @property
     def dt(self):

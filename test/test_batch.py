@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from flex_deploy_sim.batch import csv_header
 from flex_deploy_sim.simulation import Simulation
+from flex_deploy_sim.studies.batch import csv_header
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

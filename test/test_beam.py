@@ -1,13 +1,13 @@
-"""Property tests of the Beam3 element kernels (flex_deploy_sim.beam)."""
+"""Property tests of the Beam3 element kernels (flex_deploy_sim.fem.beam)."""
 
 import numpy as np
 import pytest
 import references
 
-from flex_deploy_sim import beam
-from flex_deploy_sim import statics
-from flex_deploy_sim.rotations import exp_so3
-from flex_deploy_sim.rotations import rotation_about
+from flex_deploy_sim.fem import beam
+from flex_deploy_sim.fem import statics
+from flex_deploy_sim.fem.rotations import exp_so3
+from flex_deploy_sim.fem.rotations import rotation_about
 
 C_N = np.array([2.0e4, 8.0e3, 6.0e3])      # EA, kGA_2, kGA_3 [N]
 C_M = np.array([30.0, 50.0, 80.0])         # GJ, EI_2, EI_3 [N m^2]

@@ -11,11 +11,11 @@ element length squared.
 import numpy as np
 import pytest
 
-from flex_deploy_sim import beam
-from flex_deploy_sim import dynamics
-from flex_deploy_sim.model import build_model
-from flex_deploy_sim.rotations import exp_so3
-from flex_deploy_sim.scenario import load_scenario
+from flex_deploy_sim.fem import beam
+from flex_deploy_sim.fem import dynamics
+from flex_deploy_sim.fem.model import build_model
+from flex_deploy_sim.fem.rotations import exp_so3
+from flex_deploy_sim.scenario.loader import load_scenario
 
 
 def _bent_states(n_el, bend=1.0):

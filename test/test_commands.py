@@ -1,4 +1,4 @@
-"""Tests of flex_deploy_sim.commands: planned moves, trajectories, validation, the commander.
+"""Tests of flex_deploy_sim.ros.commands: planned moves, trajectories, validation, the commander.
 
 Tolerances and their provenance:
 
@@ -17,12 +17,12 @@ import math
 import numpy as np
 import pytest
 
-from flex_deploy_sim.commands import (COMMAND_KINDS, HingeCommander, PiecewiseQuintic,
-                                      plan_move, plan_trajectory, quintic_hermite,
-                                      validate_array_command, validate_joint_targets,
-                                      validate_trajectory)
 from flex_deploy_sim.errors import CommandError
-from flex_deploy_sim.schedules import Cycloidal, Hold
+from flex_deploy_sim.ros.commands import (COMMAND_KINDS, HingeCommander, PiecewiseQuintic,
+                                          plan_move, plan_trajectory, quintic_hermite,
+                                          validate_array_command, validate_joint_targets,
+                                          validate_trajectory)
+from flex_deploy_sim.scenario.schedules import Cycloidal, Hold
 
 CONT_TOL = 1e-9
 LIMIT_RTOL = 1e-9

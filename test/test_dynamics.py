@@ -10,13 +10,13 @@ import pytest
 import references as ref
 from scipy.integrate import quad
 
-from flex_deploy_sim import dynamics as dyn
 from flex_deploy_sim.errors import ConvergenceError
-from flex_deploy_sim.model import build_model, rigid_chain, rigid_tip
-from flex_deploy_sim.modes import compute_modes, modal_amplitudes
-from flex_deploy_sim.newton import Evaluation, newton_solve
-from flex_deploy_sim.scenario import load_scenario
+from flex_deploy_sim.fem import dynamics as dyn
+from flex_deploy_sim.fem.model import build_model, rigid_chain, rigid_tip
+from flex_deploy_sim.fem.modes import compute_modes, modal_amplitudes
+from flex_deploy_sim.scenario.loader import load_scenario
 from flex_deploy_sim.simulation import Simulation
+from flex_deploy_sim.solver.newton import Evaluation, newton_solve
 
 
 def run(name, overrides, until=None):
@@ -262,7 +262,7 @@ def _rotated_case(Q):
 
 def test_planar_case_rotated_into_an_arbitrary_plane_gives_the_same_answer():
     """Hub angle and tip deflection equal in the x-y plane and in a rotated plane (1e-8 rel)."""
-    from flex_deploy_sim.rotations import exp_so3
+    from flex_deploy_sim.fem.rotations import exp_so3
     Q = exp_so3(np.array([0.4, -1.1, 0.7]))
     _, base = run('case1_2bar_L1_iratio5', _rotated_case(np.eye(3)))
     _, rot = run('case1_2bar_L1_iratio5', _rotated_case(Q))
@@ -336,7 +336,7 @@ def test_modal_amplitudes_recover_a_mode_shape():
                        atol=1e-12)
     from dataclasses import replace
 
-    from flex_deploy_sim.rotations import exp_so3
+    from flex_deploy_sim.fem.rotations import exp_so3
     model = sim.model
     full = np.zeros(model.n_nodes * 6)
     full[model.free_dofs] = 0.01 * basis.shapes[:, 0]
@@ -492,7 +492,7 @@ def test_generalized_alpha_parameters_and_its_trapezoidal_limit():
     gamma = 1/2, beta = 1/4) the pseudo-accelerations equal the true ones and the Case 1
     hub angle equals the trapezoidal rule's over 200 s to 1e-10 rad (measured 1.1e-12).
     """
-    from flex_deploy_sim.integrators import newmark_parameters
+    from flex_deploy_sim.solver.integrators import newmark_parameters
     solver = load_scenario('case1_2bar_L1_iratio5').solver
     for rho, want in ((1.0, (0.25, 0.5, 0.5, 0.5)), (0.0, (1.0, 1.5, -1.0, 0.0)),
                       (0.9, ((0.5 + 0.9 / 1.9 - 0.8 / 1.9 + 0.5) ** 2 / 4.0,

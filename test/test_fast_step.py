@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from flex_deploy_sim import _step_kernels as sk
-from flex_deploy_sim import beam, dynamics
-from flex_deploy_sim import integrators
-from flex_deploy_sim.integrators import half_bandwidth, Stepper
-from flex_deploy_sim.rotations import exp_so3
+from flex_deploy_sim.fem import beam, dynamics
+from flex_deploy_sim.fem.rotations import exp_so3
 from flex_deploy_sim.simulation import Simulation
+from flex_deploy_sim.solver import integrators
+from flex_deploy_sim.solver.compiled import step_kernels as sk
+from flex_deploy_sim.solver.integrators import half_bandwidth, Stepper
 
 # Every feature of the step: schemes, hub fixed / free / prescribed, hinges, clamp offsets,
 # the rigid chain, loads in frames N and B, gravity gradient, no hub, both convergence

@@ -2,7 +2,7 @@
 
 numba keys a function's cache by its own file's time stamp and size only, so a change in a
 function it calls from another file would leave stale machine code (numba's documented
-caching limit). ``_jit_cache`` puts the cache of all compiled modules in a directory named
+caching limit). ``jit.cache`` puts the cache of all compiled modules in a directory named
 after a digest of their sources; these tests check the digest, the directory, that the
 functions use it, and that other numba code's setting is left alone.
 """
@@ -13,13 +13,15 @@ import pytest
 
 numba = pytest.importorskip('numba')
 
-from flex_deploy_sim import _jit_cache  # noqa: E402
-from flex_deploy_sim import jit  # noqa: E402
+from flex_deploy_sim.fem.compiled import kernels as compiled_kernels  # noqa: E402
+from flex_deploy_sim.jit import cache as _jit_cache  # noqa: E402
+from flex_deploy_sim.solver.compiled import step_kernels  # noqa: E402
 
 
 def test_digest_follows_every_compiled_source(tmp_path, monkeypatch):
     """Changing any one of the three sources changes the digest and so the directory."""
     for name in _jit_cache._JIT_SOURCES:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(_jit_cache._PACKAGE_DIR / name, tmp_path / name)
     monkeypatch.setattr(_jit_cache, '_PACKAGE_DIR', tmp_path)
     base = _jit_cache.source_digest()
@@ -48,7 +50,7 @@ def test_cache_locations(tmp_path, monkeypatch):
 
 def test_compiled_functions_cache_there_and_numba_setting_is_kept():
     """The kernels' caches lie in CACHE_DIR; numba.config.CACHE_DIR is restored."""
-    kernels, step = jit.kernels, jit.step_kernels
+    kernels, step = compiled_kernels, step_kernels
     assert kernels is not None and step is not None
     for fn in (kernels.strains, kernels.closed_form_tangent, step.newton_step_packed):
         cache = getattr(fn, '_cache', None)

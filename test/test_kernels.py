@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from flex_deploy_sim import _kernels, beam
-from flex_deploy_sim.rotations import exp_so3
+from flex_deploy_sim.fem import _kernels, beam
+from flex_deploy_sim.fem.rotations import exp_so3
 
 
 def _element_state(seed, big_angle=None):
@@ -45,7 +45,7 @@ def test_compiled_exp_and_log_match_the_numpy_reference():
 
     Angles from 0 to 12 rad, and near pi where log takes its other branch.
     """
-    from flex_deploy_sim import rotations
+    from flex_deploy_sim.fem import rotations
     rng = np.random.default_rng(7)
     axes = rng.standard_normal((400, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
@@ -62,7 +62,7 @@ def test_compiled_midpoint_tangent_matches_the_numpy_reference():
     Same differences, so only round-off in the differenced forces separates them; on a
     turning Case 1 state.
     """
-    from flex_deploy_sim import dynamics
+    from flex_deploy_sim.fem import dynamics
     from flex_deploy_sim.simulation import Simulation
     sim = Simulation('case1_2bar_L1_iratio5', ['bars[0].elements=2', 'bars[1].elements=2'])
     for _ in range(20):

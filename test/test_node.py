@@ -25,13 +25,13 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 import yaml
 
-from flex_deploy_sim import batch
-from flex_deploy_sim import messages
-from flex_deploy_sim import outputs
 from flex_deploy_sim.errors import RecordingError
-from flex_deploy_sim.recorder import read_messages, read_metadata
-from flex_deploy_sim.sim_node import NodeConfigError, SimNode
+from flex_deploy_sim.recording.recorder import read_messages, read_metadata
+from flex_deploy_sim.ros import messages
+from flex_deploy_sim.ros import outputs
+from flex_deploy_sim.ros.sim_node import NodeConfigError, SimNode
 from flex_deploy_sim.simulation import Simulation
+from flex_deploy_sim.studies import batch
 
 ROOT = Path(__file__).resolve().parent.parent
 # Domains 10..99 belong to the node tests (the recorder/replay tests use 100 and up).
@@ -554,7 +554,7 @@ def test_sigint_leaves_complete_mcap(ros, tmp_path):
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(DOMAIN_ID)
     env['PYTHONPATH'] = os.pathsep.join([str(ROOT), env.get('PYTHONPATH', '')])
-    args = [sys.executable, '-c', 'import sys; from flex_deploy_sim.sim_node import main; '
+    args = [sys.executable, '-c', 'import sys; from flex_deploy_sim.ros.sim_node import main; '
             'sys.exit(main(sys.argv[1:]))', '--ros-args', '-p', 'real_time_factor:=5.0',
             '-p', 'publish_period:=0.5', '-p', f'record_path:={path}', '-p',
             'scenario_overrides:=[bars.0.elements=1,bars.1.elements=1,solver.dt=0.5]']

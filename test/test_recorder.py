@@ -22,9 +22,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 import yaml
 
 from flex_deploy_sim import __version__
-from flex_deploy_sim import recorder
 from flex_deploy_sim.errors import RecordingError
-from flex_deploy_sim.recorder import McapRecorder, qos_dict
+from flex_deploy_sim.recording import recorder
+from flex_deploy_sim.recording.recorder import McapRecorder, qos_dict
 
 
 def _stamp(t_ns):

@@ -11,9 +11,9 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from flex_deploy_sim import replay
 from flex_deploy_sim.errors import RecordingError
-from flex_deploy_sim.recorder import McapRecorder, qos_dict
+from flex_deploy_sim.recording.recorder import McapRecorder, qos_dict
+from flex_deploy_sim.ros import replay
 
 N_MESSAGES = 50
 SPACING_NS = 20_000_000  # 20 ms of recorded (sim) time between samples
@@ -189,7 +189,7 @@ def test_replay_topic_filter_and_loop(ros, tmp_path):
 
 def test_qos_profile_from_recorded_metadata():
     """The recorded offered_qos_profiles become the publisher's QoS; none gives reliable 10."""
-    from flex_deploy_sim.recorder import qos_yaml
+    from flex_deploy_sim.recording.recorder import qos_yaml
     profile = replay.qos_profile_from_metadata(
         {'offered_qos_profiles': qos_yaml(qos_dict(depth=3, reliability='best_effort',
                                                    durability='transient_local'))})

@@ -1,18 +1,18 @@
-"""Property tests of flex_deploy_sim.rotations (SO(3) exp, log, Jacobians, quaternions)."""
+"""Property tests of flex_deploy_sim.fem.rotations (SO(3) exp, log, Jacobians, quaternions)."""
 
 import numpy as np
 import pytest
 
-from flex_deploy_sim.rotations import dcm_from_quat
-from flex_deploy_sim.rotations import dexp_inv_so3
-from flex_deploy_sim.rotations import dexp_so3
-from flex_deploy_sim.rotations import exp_so3
-from flex_deploy_sim.rotations import log_so3
-from flex_deploy_sim.rotations import quat_from_dcm
-from flex_deploy_sim.rotations import quat_from_dcm_numpy
-from flex_deploy_sim.rotations import rotation_about
-from flex_deploy_sim.rotations import skew
-from flex_deploy_sim.rotations import unskew
+from flex_deploy_sim.fem.rotations import dcm_from_quat
+from flex_deploy_sim.fem.rotations import dexp_inv_so3
+from flex_deploy_sim.fem.rotations import dexp_so3
+from flex_deploy_sim.fem.rotations import exp_so3
+from flex_deploy_sim.fem.rotations import log_so3
+from flex_deploy_sim.fem.rotations import quat_from_dcm
+from flex_deploy_sim.fem.rotations import quat_from_dcm_numpy
+from flex_deploy_sim.fem.rotations import rotation_about
+from flex_deploy_sim.fem.rotations import skew
+from flex_deploy_sim.fem.rotations import unskew
 
 
 def _axes(rng, n):

@@ -1,4 +1,4 @@
-"""Tests of flex_deploy_sim.scenario: bundled files, derived numbers, validation, overrides.
+"""Tests of flex_deploy_sim.scenario.loader: bundled files, derived numbers, validation, overrides.
 
 Reference numbers come from shared/reference/CASES.md (Part II Case 1 and 2, Part I, the
 verification problems); each test states its tolerance.
@@ -12,9 +12,9 @@ import pytest
 import yaml
 
 from flex_deploy_sim.errors import ScenarioError
-from flex_deploy_sim.scenario import (apply_overrides, Clamp, Free, Hinge, list_bundled,
-                                      load_scenario, scenario_from_dict)
-from flex_deploy_sim.schedules import Cycloidal, Hold, SpinUp
+from flex_deploy_sim.scenario.loader import (apply_overrides, Clamp, Free, Hinge,
+                                             list_bundled, load_scenario, scenario_from_dict)
+from flex_deploy_sim.scenario.schedules import Cycloidal, Hold, SpinUp
 
 M_BARS = 1459.39                      # CASES.md: total mass of all bars, 100 slug [kg]
 LENGTHS = {'L1': 129.316, 'L2': 158.377}  # CASES.md: total length of all bars [m]

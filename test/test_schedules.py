@@ -1,4 +1,4 @@
-"""Tests of flex_deploy_sim.schedules: derivatives, continuity and the CASES.md formulas.
+"""Tests of flex_deploy_sim.scenario.schedules: derivatives, continuity and the CASES.md formulas.
 
 Finite differences: central differences with step h; their truncation error is
 O(h^2 f''') and is far below the stated tolerances (1e-6 relative to the derivative's scale).
@@ -9,8 +9,9 @@ import math
 import pytest
 
 from flex_deploy_sim.errors import ScenarioError
-from flex_deploy_sim.schedules import (Constant, Cycloidal, Hat, Hold, make_schedule,
-                                       make_time_function, PrintedReport, Sine, SpinUp, Window)
+from flex_deploy_sim.scenario.schedules import (Constant, Cycloidal, Hat, Hold,
+                                                make_schedule, make_time_function,
+                                                PrintedReport, Sine, SpinUp, Window)
 
 FD_RTOL = 1e-6   # relative to the derivative's scale (see the module docstring)
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import references
 
-from flex_deploy_sim import statics
 from flex_deploy_sim.errors import ConvergenceError
-from flex_deploy_sim.rotations import log_so3
-from flex_deploy_sim.rotations import rotation_about
+from flex_deploy_sim.fem import statics
+from flex_deploy_sim.fem.rotations import log_so3
+from flex_deploy_sim.fem.rotations import rotation_about
 
 # Slender limit: EA L^2 / EI = kGA L^2 / EI = 1e6 (shear and stretch corrections ~1e-6).
 L = 1.0

@@ -25,13 +25,13 @@ import math
 
 import numpy as np
 
-from flex_deploy_sim._jit_cache import njit
-from flex_deploy_sim._kernels import _exp, _forces_one, _midpoint_rotation
-from flex_deploy_sim._kernels import _midpoint_spin_of, _relative_rotation, _strains_psi
-from flex_deploy_sim._kernels import averaged_tangent, closed_form_from_geometry, tangent
-from flex_deploy_sim.compiled_model import CompiledModel
+from flex_deploy_sim.fem._kernels import _exp, _forces_one, _midpoint_rotation
+from flex_deploy_sim.fem._kernels import _midpoint_spin_of, _relative_rotation, _strains_psi
+from flex_deploy_sim.fem._kernels import averaged_tangent, closed_form_from_geometry, tangent
+from flex_deploy_sim.jit.cache import njit
+from flex_deploy_sim.solver.compiled.compiled_model import CompiledModel
 
-# The constants of flex_deploy_sim.newton (the loops must behave the same).
+# The constants of flex_deploy_sim.solver.newton (the loops must behave the same).
 STALL_FACTOR = 100.0
 FLOOR_LIMIT = 1e-6
 CONTRACTION = 0.3

@@ -27,8 +27,9 @@ import numpy as np
 import yaml
 
 from flex_deploy_sim.errors import ScenarioError
-from flex_deploy_sim.schedules import (_describe, _Fields, check_float, check_vector, Hold,
-                                       join_path, make_schedule, make_time_function)
+from flex_deploy_sim.scenario.schedules import (_describe, _Fields, check_float, check_vector,
+                                                Hold, join_path, make_schedule,
+                                                make_time_function)
 
 MODELS = ('elastic', 'rigid')
 TRANSLATIONS = ('fixed', 'free')
@@ -43,12 +44,18 @@ CONVERGENCE_TESTS = ('residual', 'increment')
 PREDICTORS = ('auto', 'report', 'second_order', 'extrapolated', 'constant')
 ELEMENT_TANGENTS = ('difference', 'closed_form')
 TANGENT_REFRESHES = ('iteration', 'step')
+REDUCED_METHODS = ('projected', 'floating')
+MODE_KINDS = ('rigid', 'bending_in_plane', 'bending_out_of_plane', 'axial', 'torsion')
+"""The kinds of a mode, by its largest share of modal kinetic energy (``fem.mode_kinds``)."""
+MODE_KIND_ALIASES = {'bending': 'bending_in_plane'}
+"""``bending`` in a ``reduced.modes`` mapping: the report's (planar) bending modes."""
+DERIVATIVE_METHODS = ('nelson', 'static')
 
 NODES_PER_ELEMENT_ADDED = 2
 """Each 3-node element adds two nodes to a bar: a bar of n elements has 2 n + 1 nodes."""
 
 _TOP_KEYS = ('name', 'description', 'model', 'duration', 'output', 'hub', 'bars', 'loads',
-             'orbit', 'solver')
+             'orbit', 'solver', 'reduced')
 _OUTPUT_KEYS = ('decimation',)
 _HUB_KEYS = ('mass', 'inertia', 'translation', 'position', 'initial_rate', 'rotation')
 _ROTATION_KEYS = ('mode', 'axis', 'schedule')
@@ -63,6 +70,8 @@ _CONNECTION_KEYS = {
 _LOAD_KEYS = ('target', 'bar', 'node', 'frame', 'force', 'moment', 'time_function')
 _ORBIT_KEYS = ('altitude', 'mu', 'earth_radius', 'initial_direction', 'initial_rate',
                'gravity_gradient')
+_REDUCED_KEYS = ('method', 'modes', 'derivatives', 'derivative_method', 'update_every',
+                 'n_modes', 'derivative_step')
 _SOLVER_KEYS = ('scheme', 'dt', 'convergence', 'residual_tol', 'increment_tol',
                 'max_iterations', 'max_step_cuts', 'predictor', 'rotary_inertia',
                 'tangent_reuse', 'tangent_refresh', 'element_tangent', 'rho_inf')
@@ -341,6 +350,46 @@ class SolverSettings:
         return {key: getattr(self, key) for key in _SOLVER_KEYS}
 
 
+@dataclass(frozen=True)
+class ReducedSettings:
+    """The ``reduced:`` block: a reduced-basis integrator instead of the full model.
+
+    Attributes:
+        method: ``projected``, the seed report's Part I (eqs. 2.5 to 2.12: the Newton system
+            projected on a basis Gamma of the free dofs), or ``floating``, the floating-frame
+            modal model (the hub's motion exact, each bar's deformation in its own modes).
+        modes: projected: ``((kind, count), ...)``, the basis's modes by kind (``MODE_KINDS``),
+            the lowest ``count`` of each kind, in this order.
+        derivatives: projected: ``((r, s), ...)``, modal derivatives ``d phi_r / d z_s``
+            added to the basis; r and s number the basis's in-plane bending modes from 1
+            (seed Part I section 4.2).
+        derivative_method: ``nelson`` (seed eqs. 3.7 and 3.8) or ``static`` (Idelsohn and
+            Cardona: mass terms dropped).
+        update_every: projected: recompute the basis every this many steps (1: every step,
+            the report's 3-vector case); 0 keeps the basis of the initial state.
+        n_modes: floating: elastic modes per bar (the bar clamped in its own frame).
+        derivative_step: size of the configuration perturbation of the central differences
+            of the tangent along a mode (seed eq. 3.9), as its largest nodal displacement
+            relative to the structure's characteristic length.
+    """
+
+    method: str
+    modes: tuple
+    derivatives: tuple
+    derivative_method: str
+    update_every: int
+    n_modes: int
+    derivative_step: float
+
+    def to_dict(self):
+        """Return the scenario mapping."""
+        return {'method': self.method, 'modes': {k: n for k, n in self.modes},
+                'derivatives': [list(p) for p in self.derivatives],
+                'derivative_method': self.derivative_method,
+                'update_every': self.update_every, 'n_modes': self.n_modes,
+                'derivative_step': self.derivative_step}
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """A validated scenario. ``source`` is the file it came from ('' if from memory).
@@ -359,6 +408,7 @@ class Scenario:
     loads: Tuple[Load, ...]
     orbit: Optional[Orbit]
     solver: SolverSettings
+    reduced: Optional[ReducedSettings]
     source: str
 
     def to_dict(self):
@@ -372,7 +422,8 @@ class Scenario:
                 'bars': [bar.to_dict() for bar in self.bars],
                 'loads': [load.to_dict() for load in self.loads],
                 'orbit': None if self.orbit is None else self.orbit.to_dict(),
-                'solver': self.solver.to_dict()}
+                'solver': self.solver.to_dict(),
+                'reduced': None if self.reduced is None else self.reduced.to_dict()}
 
     def __eq__(self, other):
         """Compare the :meth:`to_dict` mappings (see the class docstring)."""
@@ -677,6 +728,55 @@ def _solver(data, source):
         rho_inf=f.float('rho_inf', 0.9, ge=0.0, le=1.0))
 
 
+def _reduced(data, source):
+    """Return the ReducedSettings of the ``reduced`` mapping, or None."""
+    if data is None:
+        return None
+    f = _Fields(data, 'reduced', source, _REDUCED_KEYS)
+    method = f.enum('method', REDUCED_METHODS)
+    raw_modes = f.raw('modes', {'rigid': 1, 'bending': 2})
+    path = f.path('modes')
+    if not isinstance(raw_modes, dict) or not raw_modes:
+        raise ScenarioError(f'{path} must be a mapping of mode kinds to counts (kinds: '
+                            f'{", ".join(MODE_KINDS + tuple(MODE_KIND_ALIASES))}), got '
+                            f'{_describe(raw_modes)}', source, path)
+    modes = []
+    for key, count in raw_modes.items():
+        kind = MODE_KIND_ALIASES.get(key, key)
+        where = join_path(path, str(key))
+        if kind not in MODE_KINDS:
+            raise ScenarioError(f'{where} is not a mode kind; kinds: '
+                                f'{", ".join(MODE_KINDS + tuple(MODE_KIND_ALIASES))}',
+                                source, where)
+        if any(kind == k for k, _ in modes):
+            raise ScenarioError(f'{where}: kind {kind} is given twice', source, where)
+        if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 200:
+            raise ScenarioError(f'{where} must be an integer in 0..200, got '
+                                f'{_describe(count)}', source, where)
+        modes.append((kind, int(count)))
+    n_bending = dict(modes).get('bending_in_plane', 0)
+    raw_pairs = f.raw('derivatives', [])
+    path = f.path('derivatives')
+    if not isinstance(raw_pairs, list):
+        raise ScenarioError(f'{path} must be a list of [r, s] pairs, got '
+                            f'{_describe(raw_pairs)}', source, path)
+    pairs = []
+    for i, pair in enumerate(raw_pairs):
+        where = f'{path}[{i}]'
+        if (not isinstance(pair, list) or len(pair) != 2
+                or any(isinstance(v, bool) or not isinstance(v, int) for v in pair)
+                or not all(1 <= v <= n_bending for v in pair)):
+            raise ScenarioError(f'{where} must be a pair [r, s] of in-plane bending modes of '
+                                f'the basis, each in 1..{n_bending} (reduced.modes.bending), '
+                                f'got {_describe(pair)}', source, where)
+        pairs.append((int(pair[0]), int(pair[1])))
+    return ReducedSettings(
+        method=method, modes=tuple(modes), derivatives=tuple(pairs),
+        derivative_method=f.enum('derivative_method', DERIVATIVE_METHODS, 'nelson'),
+        update_every=f.int('update_every', 0, ge=0), n_modes=f.int('n_modes', 4, ge=1),
+        derivative_step=f.float('derivative_step', 1e-4, gt=0.0, le=0.1))
+
+
 def _validate(data, source, default_name):
     """Return the Scenario of the raw mapping ``data``."""
     f = _Fields(data, '', source, _TOP_KEYS)
@@ -694,7 +794,7 @@ def _validate(data, source, default_name):
         loads=tuple(_load(item, i, source, bars, hub is not None)
                     for i, item in enumerate(loads)),
         orbit=_orbit(f.raw('orbit', None), source), solver=_solver(f.raw('solver', {}), source),
-        source=source or '')
+        reduced=_reduced(f.raw('reduced', None), source), source=source or '')
 
 
 # ----------------------------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """Compiled (numba) versions of the beam element's hot kernels.
 
-``strains`` and ``nodal_forces`` of ``flex_deploy_sim.beam`` loop over elements and Gauss
+``strains`` and ``nodal_forces`` of ``flex_deploy_sim.fem.beam`` loop over elements and Gauss
 points here, on scalars, with the same formulas as the vectorised numpy versions in
 ``beam`` (which stay the reference implementation: ``test_beam.py`` and ``test_kernels.py``
 check that both agree to round-off); so do the two difference tangents, ``tangent``
@@ -18,9 +18,9 @@ import math
 
 import numpy as np
 
-from flex_deploy_sim._jit_cache import njit
+from flex_deploy_sim.jit.cache import njit
 
-# The same thresholds as flex_deploy_sim.rotations.
+# The same thresholds as flex_deploy_sim.fem.rotations.
 _SMALL = 1e-2
 _SMALL_CUBIC = 0.1
 

@@ -46,12 +46,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from flex_deploy_sim.jit import kernels as _kernels
-from flex_deploy_sim.rotations import cross
-from flex_deploy_sim.rotations import dexp_so3
-from flex_deploy_sim.rotations import exp_so3
-from flex_deploy_sim.rotations import log_so3
-from flex_deploy_sim.rotations import skew
+from flex_deploy_sim.fem.compiled import kernels as _kernels
+from flex_deploy_sim.fem.rotations import cross
+from flex_deploy_sim.fem.rotations import dexp_so3
+from flex_deploy_sim.fem.rotations import exp_so3
+from flex_deploy_sim.fem.rotations import log_so3
+from flex_deploy_sim.fem.rotations import skew
 
 
 _G2 = 1.0 / np.sqrt(3.0)

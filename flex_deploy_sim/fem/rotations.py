@@ -23,7 +23,7 @@ double precision near zero, where the closed forms lose digits to cancellation.
 
 import numpy as np
 
-from flex_deploy_sim.jit import kernels
+from flex_deploy_sim.fem.compiled import kernels
 
 # Angle below which the Taylor series of the coefficient functions are used [rad].
 _SMALL = 1e-2

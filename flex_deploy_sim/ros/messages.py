@@ -1,7 +1,7 @@
 """Build the node's ROS 2 messages from an ``Observation`` (no publishing, no I/O).
 
 Every builder takes plain values (an ``Observation``, a stamp in nanoseconds, frame ids) and
-returns a message object; :mod:`flex_deploy_sim.outputs` serializes it once and hands the
+returns a message object; :mod:`flex_deploy_sim.ros.outputs` serializes it once and hands the
 bytes to the publisher and the recorder.
 
 Frames (README, "Frames"): the world frame ``frame_id`` is N without an orbit and the orbit
@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from flex_deploy_sim.rotations import dcm_from_quat, quat_from_dcm
+from flex_deploy_sim.fem.rotations import dcm_from_quat, quat_from_dcm
 
 NS_PER_S = 1_000_000_000
 #: Name of the single diagnostic status the node publishes.

@@ -1,9 +1,9 @@
 """The publish-and-record layer shared by ``sim_node`` and the batch command's ``--mcap``.
 
-:class:`Outputs` turns observations into ROS 2 messages (:mod:`flex_deploy_sim.messages`),
+:class:`Outputs` turns observations into ROS 2 messages (:mod:`flex_deploy_sim.ros.messages`),
 serializes each message once (``rclpy.serialization.serialize_message``), publishes those
 bytes when publishers are given and writes the same bytes to an MCAP recording
-(:class:`flex_deploy_sim.recorder.McapRecorder`) when a recorder is given. Without
+(:class:`flex_deploy_sim.recording.recorder.McapRecorder`) when a recorder is given. Without
 publishers it needs no ROS graph (rclpy is only used for serialization), which is how
 ``python -m flex_deploy_sim simulate --mcap FILE`` writes the same file as the node.
 
@@ -17,9 +17,9 @@ from rclpy.serialization import serialize_message
 import yaml
 
 from flex_deploy_sim import __version__
-from flex_deploy_sim import messages
-from flex_deploy_sim.modes import compute_modes, modal_amplitudes
-from flex_deploy_sim.recorder import McapRecorder, qos_dict
+from flex_deploy_sim.fem.modes import compute_modes, modal_amplitudes
+from flex_deploy_sim.recording.recorder import McapRecorder, qos_dict
+from flex_deploy_sim.ros import messages
 
 NODE_NAME = 'sim_node'
 
@@ -34,7 +34,7 @@ STATE_TOPICS = {
     'markers': ('~/markers', 'visualization_msgs/msg/MarkerArray'),
     'diagnostics': ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
 }
-#: Command topics: command kind (of :mod:`flex_deploy_sim.commands`) -> (name, type).
+#: Command topics: command kind (of :mod:`flex_deploy_sim.ros.commands`) -> (name, type).
 COMMAND_TOPICS = {
     'targets': ('~/hinge_targets', 'sensor_msgs/msg/JointState'),
     'trajectory': ('~/hinge_trajectory', 'trajectory_msgs/msg/JointTrajectory'),

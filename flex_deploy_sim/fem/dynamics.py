@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from flex_deploy_sim import beam
-from flex_deploy_sim.jit import kernels
-from flex_deploy_sim.model import rigid_chain
-from flex_deploy_sim.rotations import cross, dexp_inv_so3, dexp_so3, exp_so3, log_so3, skew
+from flex_deploy_sim.fem import beam
+from flex_deploy_sim.fem.compiled import kernels
+from flex_deploy_sim.fem.model import rigid_chain
+from flex_deploy_sim.fem.rotations import cross, dexp_inv_so3, dexp_so3, exp_so3, log_so3, skew
 
 I3 = np.eye(3)
 

@@ -93,7 +93,7 @@ def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdo
     """Run a scenario to its end; write the CSV (and the MCAP); return ``(simulation, rows)``.
 
     ``mcap_path``: record every sample to this MCAP file as ``sim_node`` would (its topics,
-    stamped with sim time), through ``flex_deploy_sim.outputs`` (rclpy is imported only then);
+    stamped with sim time), through ``flex_deploy_sim.ros.outputs`` (rclpy is imported only then);
     an existing file there is kept and the run refused unless ``overwrite``.
 
     Raises:
@@ -107,7 +107,7 @@ def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdo
     progress = _Progress(sim.scenario.duration, not quiet)
     recording = None
     if mcap_path:
-        from flex_deploy_sim.outputs import BatchRecording
+        from flex_deploy_sim.ros.outputs import BatchRecording
         recording = BatchRecording(sim, mcap_path, {'scenario_overrides': list(overrides or [])},
                                    overwrite=overwrite)
     handle = open(csv_path, 'w', newline='') if csv_path else None

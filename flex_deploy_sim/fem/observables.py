@@ -9,9 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flex_deploy_sim import dynamics as dyn
-from flex_deploy_sim.model import rigid_tip
-from flex_deploy_sim.rotations import cross, exp_so3, log_so3, quat_from_dcm
+from flex_deploy_sim.fem import dynamics as dyn
+from flex_deploy_sim.fem.model import rigid_tip
+from flex_deploy_sim.fem.rotations import cross, exp_so3, log_so3, quat_from_dcm
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ Symbols: ``tau = (t - start) / duration`` is the normalised time of a deployment
 :func:`make_schedule` and :func:`make_time_function` build these objects from the mappings of
 a scenario file, validating every key; they raise :class:`~flex_deploy_sim.errors.ScenarioError`
 naming the file, the key path and the bad value. The field readers used for that
-(:class:`_Fields`) are shared with :mod:`flex_deploy_sim.scenario`.
+(:class:`_Fields`) are shared with :mod:`flex_deploy_sim.scenario.loader`.
 """
 
 from dataclasses import dataclass

@@ -4,7 +4,7 @@
 same entry point from the venv). The node wraps the ``Simulation`` façade and adds nothing to
 the physics: a steady-clock timer advances whole solver steps at the requested real-time
 factor, hinge commands replace the hinge schedules through ``HingeCommander``, and
-:class:`flex_deploy_sim.outputs.Outputs` builds, serializes, publishes and records every
+:class:`flex_deploy_sim.ros.outputs.Outputs` builds, serializes, publishes and records every
 message. Topics, parameters and services are listed in the README ("ROS interface").
 
 Time: the published clock is ``offset + sim time`` [ns]; the offset grows at every reset so
@@ -40,13 +40,13 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from flex_deploy_sim import messages
-from flex_deploy_sim import outputs as out_mod
-from flex_deploy_sim.commands import COMMAND_KINDS, HingeCommander
 from flex_deploy_sim.errors import CommandError, ConvergenceError, FlexDeployError
-from flex_deploy_sim.recorder import McapRecorder, read_messages, read_metadata
-from flex_deploy_sim.replay import message_class
-from flex_deploy_sim.schedules import Hold
+from flex_deploy_sim.recording.recorder import McapRecorder, read_messages, read_metadata
+from flex_deploy_sim.ros import messages
+from flex_deploy_sim.ros import outputs as out_mod
+from flex_deploy_sim.ros.commands import COMMAND_KINDS, HingeCommander
+from flex_deploy_sim.ros.replay import message_class
+from flex_deploy_sim.scenario.schedules import Hold
 from flex_deploy_sim.simulation import Simulation
 
 EXIT_OK = 0

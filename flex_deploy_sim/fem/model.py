@@ -32,9 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from flex_deploy_sim import beam
 from flex_deploy_sim.errors import ScenarioError
-from flex_deploy_sim.rotations import cross, exp_so3
+from flex_deploy_sim.fem import beam
+from flex_deploy_sim.fem.rotations import cross, exp_so3
 
 
 E1 = np.array([1.0, 0.0, 0.0])

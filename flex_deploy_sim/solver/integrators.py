@@ -43,12 +43,12 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
-from flex_deploy_sim import beam
-from flex_deploy_sim import dynamics as dyn
-from flex_deploy_sim.compiled_model import CompiledModel
-from flex_deploy_sim.jit import step_kernels
-from flex_deploy_sim.newton import Evaluation, newton_solve, NewtonResult
-from flex_deploy_sim.rotations import exp_so3, log_so3, skew
+from flex_deploy_sim.fem import beam
+from flex_deploy_sim.fem import dynamics as dyn
+from flex_deploy_sim.fem.rotations import exp_so3, log_so3, skew
+from flex_deploy_sim.solver.compiled import step_kernels
+from flex_deploy_sim.solver.compiled.compiled_model import CompiledModel
+from flex_deploy_sim.solver.newton import Evaluation, newton_solve, NewtonResult
 
 
 @dataclass(frozen=True)

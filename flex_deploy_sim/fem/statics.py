@@ -14,9 +14,9 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg
 
-from flex_deploy_sim import beam
 from flex_deploy_sim.errors import ConvergenceError
-from flex_deploy_sim.rotations import exp_so3
+from flex_deploy_sim.fem import beam
+from flex_deploy_sim.fem.rotations import exp_so3
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,9 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
-from flex_deploy_sim import dynamics as dyn
-from flex_deploy_sim.model import rigid_chain
-from flex_deploy_sim.rotations import log_so3
+from flex_deploy_sim.fem import dynamics as dyn
+from flex_deploy_sim.fem.model import rigid_chain
+from flex_deploy_sim.fem.rotations import log_so3
 
 RIGID_TOL = 1e-8
 

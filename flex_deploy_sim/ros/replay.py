@@ -23,8 +23,8 @@ import importlib
 import sys
 import time
 
-from flex_deploy_sim import recorder
 from flex_deploy_sim.errors import FlexDeployError, RecordingError
+from flex_deploy_sim.recording import recorder
 
 EXIT_OK = 0
 EXIT_ERROR = 1

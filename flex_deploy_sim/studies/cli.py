@@ -5,7 +5,7 @@ Sub-commands:
 - ``info``: print the version and the bundled scenarios.
 - ``summary RUN.mcap``: print what a recording holds (topics, counts, sim-time span) and the
   final hub angle, hinge angles and peak hinge torques.
-- ``simulate``: provided by :mod:`flex_deploy_sim.batch` (the FE core) when that module
+- ``simulate``: provided by :mod:`flex_deploy_sim.studies.batch` (the FE core) when that module
   exists; it registers itself through ``batch.add_parser(subparsers)``.
 
 Each sub-command parser sets ``func``, called with the parsed arguments; its return value is
@@ -41,8 +41,8 @@ def summarize_recording(path):
 
     from rclpy.serialization import deserialize_message
 
-    from flex_deploy_sim import recorder
-    from flex_deploy_sim.replay import message_class
+    from flex_deploy_sim.recording import recorder
+    from flex_deploy_sim.ros.replay import message_class
 
     counts = {}
     t_first = t_last = None
@@ -95,8 +95,8 @@ def _cmd_summary(args):
 
 def _add_optional_commands(subparsers):
     """Register sub-commands of modules that may not exist yet (``batch``: ``simulate``)."""
-    if importlib.util.find_spec('flex_deploy_sim.batch') is not None:
-        batch = importlib.import_module('flex_deploy_sim.batch')
+    if importlib.util.find_spec('flex_deploy_sim.studies.batch') is not None:
+        batch = importlib.import_module('flex_deploy_sim.studies.batch')
         batch.add_parser(subparsers)
 
 

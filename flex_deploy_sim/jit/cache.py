@@ -19,8 +19,10 @@ import shutil
 
 import numba
 
-_JIT_SOURCES = ('_kernels.py', '_step_kernels.py', 'compiled_model.py')
-_PACKAGE_DIR = Path(__file__).resolve().parent
+_JIT_SOURCES = ('fem/_kernels.py', 'solver/compiled/step_kernels.py',
+                'solver/compiled/compiled_model.py')
+# The package's root folder (the sources above are named relative to it).
+_PACKAGE_DIR = Path(__file__).resolve().parent.parent
 
 
 def source_digest():

@@ -14,7 +14,7 @@ calls these functions. Three command kinds, after issue 4 ("Commands in"):
 current schedules, plan, and return a new tuple of schedules.
 
 Every planned motion is a :class:`PiecewiseQuintic`, a schedule with the protocol of
-:mod:`flex_deploy_sim.schedules`: ``evaluate(t) -> (value, rate, accel)`` [rad], [rad/s],
+:mod:`flex_deploy_sim.scenario.schedules`: ``evaluate(t) -> (value, rate, accel)`` [rad], [rad/s],
 [rad/s^2], ``value_range(t0, t1)`` and ``to_dict()``. Each segment ``k`` is a polynomial of
 degree <= 5 in the local time ``u = t - knots[k]`` [s], so value, rate and acceleration are
 continuous at every knot by construction (quintic Hermite interpolation of the state
