@@ -50,6 +50,7 @@ MODE_KINDS = ('rigid', 'bending_in_plane', 'bending_out_of_plane', 'axial', 'tor
 MODE_KIND_ALIASES = {'bending': 'bending_in_plane'}
 """``bending`` in a ``reduced.modes`` mapping: the report's (planar) bending modes."""
 DERIVATIVE_METHODS = ('nelson', 'static')
+REDUCED_FRAMES = ('inertial', 'body')
 
 NODES_PER_ELEMENT_ADDED = 2
 """Each 3-node element adds two nodes to a bar: a bar of n elements has 2 n + 1 nodes."""
@@ -71,7 +72,7 @@ _LOAD_KEYS = ('target', 'bar', 'node', 'frame', 'force', 'moment', 'time_functio
 _ORBIT_KEYS = ('altitude', 'mu', 'earth_radius', 'initial_direction', 'initial_rate',
                'gravity_gradient')
 _REDUCED_KEYS = ('method', 'modes', 'derivatives', 'derivative_method', 'update_every',
-                 'n_modes', 'derivative_step')
+                 'frame', 'n_modes', 'derivative_step')
 _SOLVER_KEYS = ('scheme', 'dt', 'convergence', 'residual_tol', 'increment_tol',
                 'max_iterations', 'max_step_cuts', 'predictor', 'rotary_inertia',
                 'tangent_reuse', 'tangent_refresh', 'element_tangent', 'rho_inf')
@@ -367,6 +368,10 @@ class ReducedSettings:
             Cardona: mass terms dropped).
         update_every: projected: recompute the basis every this many steps (1: every step,
             the report's 3-vector case); 0 keeps the basis of the initial state.
+        frame: projected: ``inertial`` keeps the basis vectors as computed (the report's
+            method in this model's absolute coordinates); ``body`` turns them with the
+            structure's mean rotation about the hub and moves the structure along its rigid
+            modes by exact rotations, so that a finite rigid rotation stays rigid.
         n_modes: floating: elastic modes per bar (the bar clamped in its own frame).
         derivative_step: size of the configuration perturbation of the central differences
             of the tangent along a mode (seed eq. 3.9), as its largest nodal displacement
@@ -378,6 +383,7 @@ class ReducedSettings:
     derivatives: tuple
     derivative_method: str
     update_every: int
+    frame: str
     n_modes: int
     derivative_step: float
 
@@ -386,7 +392,8 @@ class ReducedSettings:
         return {'method': self.method, 'modes': {k: n for k, n in self.modes},
                 'derivatives': [list(p) for p in self.derivatives],
                 'derivative_method': self.derivative_method,
-                'update_every': self.update_every, 'n_modes': self.n_modes,
+                'update_every': self.update_every, 'frame': self.frame,
+                'n_modes': self.n_modes,
                 'derivative_step': self.derivative_step}
 
 
@@ -773,7 +780,8 @@ def _reduced(data, source):
     return ReducedSettings(
         method=method, modes=tuple(modes), derivatives=tuple(pairs),
         derivative_method=f.enum('derivative_method', DERIVATIVE_METHODS, 'nelson'),
-        update_every=f.int('update_every', 0, ge=0), n_modes=f.int('n_modes', 4, ge=1),
+        update_every=f.int('update_every', 0, ge=0),
+        frame=f.enum('frame', REDUCED_FRAMES, 'inertial'), n_modes=f.int('n_modes', 4, ge=1),
         derivative_step=f.float('derivative_step', 1e-4, gt=0.0, le=0.1))
 
 

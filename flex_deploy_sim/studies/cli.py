@@ -7,6 +7,9 @@ Sub-commands:
   final hub angle, hinge angles and peak hinge torques.
 - ``simulate``: provided by :mod:`flex_deploy_sim.studies.batch` (the FE core) when that module
   exists; it registers itself through ``batch.add_parser(subparsers)``.
+- ``modes SCENARIO``: the lowest modes and their kinds
+  (:mod:`flex_deploy_sim.studies.modes_command`).
+- ``study part1``: the seed report's Part I study (:mod:`flex_deploy_sim.studies.part1`).
 
 Each sub-command parser sets ``func``, called with the parsed arguments; its return value is
 the exit code.
@@ -18,6 +21,8 @@ import importlib.util
 
 from flex_deploy_sim import __version__
 from flex_deploy_sim import resources
+from flex_deploy_sim.studies import modes_command
+from flex_deploy_sim.studies import part1
 
 
 def _cmd_info(args):
@@ -114,6 +119,11 @@ def build_parser():
     summary.add_argument('recording', help='the .mcap file')
     summary.set_defaults(func=_cmd_summary)
     _add_optional_commands(subparsers)
+    modes_command.add_parser(subparsers)
+    study = subparsers.add_parser('study', help="the seed report's studies, with figures")
+    studies = study.add_subparsers(dest='study', metavar='STUDY')
+    studies.required = True
+    part1.add_parser(studies)
     return parser
 
 

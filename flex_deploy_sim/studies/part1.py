@@ -1,0 +1,432 @@
+"""``study part1``: the seed report's Part I study (Figs. 2 and 3) and the floating frame.
+
+The problem is the bundled ``part1_hub_beam`` (CASES.md: hub and 36 m beam, hub moment
+``M0 sin(w0 t)``, ``w0`` the first bending frequency, dt = 0.01 s, 10 s). Each case (a load
+level and a mesh) runs the full model and every basis of ``BASES`` in the same process, one
+after the other, and compares the lateral tip displacement (``Observation.tip_deflection``,
+in the hub frame) with the full model's:
+
+- RMS error over the run, relative to the full model's peak ``max |tip|``;
+- the time at which the error first exceeds 10 % of that peak;
+- the solver's cost per step (``Simulation.advance`` only) relative to the full model's in
+  the same case (the same dt, so the same ratio per simulated second).
+
+The report's M0 (1e6 N m) drives the beam at resonance (about 19 m of tip deflection within
+10 s) where its 2-element mesh is far from converged, so the study also runs M0/10 and
+M0/100 and a converged mesh (16 elements). A run whose step fails is kept up to its failure,
+and the table says when it failed.
+
+Outputs in ``--out`` (default ``study_part1``): ``fig2_modes.png``, ``fig3_derivatives.png``,
+``fig4_beyond.png`` (one panel per case), ``csv/<case>__<basis>.csv`` (t, tip deflection,
+hub angle), ``part1.csv`` (the table) and ``part1.md`` (the table and the report's findings
+checked against the numbers).
+"""
+
+import csv
+from dataclasses import dataclass
+import math
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+from flex_deploy_sim.errors import FlexDeployError
+from flex_deploy_sim.simulation import Simulation
+
+SCENARIO = 'part1_hub_beam'
+M0 = 1.0e6
+"""The report's moment amplitude [N m] (CASES.md)."""
+
+
+@dataclass(frozen=True)
+class Basis:
+    """One reduced model of the study: a label, its figure and its scenario overrides."""
+
+    key: str
+    label: str
+    figure: str
+    overrides: tuple
+
+
+def _projected(modes, derivatives=(), method='nelson', update_every=0, frame='inertial'):
+    """Return the overrides of a projected basis."""
+    items = ', '.join(f'{k}: {n}' for k, n in modes)
+    out = ['reduced.method=projected', f'reduced.modes={{{items}}}',
+           f'reduced.update_every={update_every}', f'reduced.frame={frame}']
+    if derivatives:
+        pairs = ', '.join(f'[{r}, {s}]' for r, s in derivatives)
+        out += [f'reduced.derivatives=[{pairs}]', f'reduced.derivative_method={method}']
+    return tuple(out)
+
+
+BASES = (
+    Basis('modes5', '5 modes (1 rigid, 2 bending, 2 axial), fixed', 'fig2',
+          _projected((('rigid', 1), ('bending', 2), ('axial', 2)))),
+    Basis('modes9', '9 modes (1 rigid, 4 bending, 4 axial), fixed', 'fig2',
+          _projected((('rigid', 1), ('bending', 4), ('axial', 4)))),
+    Basis('modes3_updated', '3 modes (1 rigid, 2 bending), updated every step', 'fig2',
+          _projected((('rigid', 1), ('bending', 2)), update_every=1)),
+    Basis('deriv5', '5: 1 rigid, 2 bending + d1/d1, d1/d2 (Nelson)', 'fig3',
+          _projected((('rigid', 1), ('bending', 2)), ((1, 1), (1, 2)))),
+    Basis('deriv9', '9: 1 rigid, 4 bending + d1/d1, d1/d2, d1/d3, d2/d2 (Nelson)', 'fig3',
+          _projected((('rigid', 1), ('bending', 4)), ((1, 1), (1, 2), (1, 3), (2, 2)))),
+    Basis('static5', '5: 1 rigid, 2 bending + static d1/d1, d1/d2', 'fig3',
+          _projected((('rigid', 1), ('bending', 2)), ((1, 1), (1, 2)), 'static')),
+    Basis('static9', '9: 1 rigid, 4 bending + static d1/d1, d1/d2, d1/d3, d2/d2', 'fig3',
+          _projected((('rigid', 1), ('bending', 4)), ((1, 1), (1, 2), (1, 3), (2, 2)),
+                     'static')),
+    Basis('modes5_body', '5 modes, fixed, body frame', 'fig4',
+          _projected((('rigid', 1), ('bending', 2), ('axial', 2)), frame='body')),
+    Basis('modes9_body', '9 modes, fixed, body frame', 'fig4',
+          _projected((('rigid', 1), ('bending', 4), ('axial', 4)), frame='body')),
+    Basis('modes3_updated_body', '3 modes, updated every step, body frame', 'fig4',
+          _projected((('rigid', 1), ('bending', 2)), update_every=1, frame='body')),
+    Basis('deriv5_body', '5 with derivatives (Nelson), body frame', 'fig4',
+          _projected((('rigid', 1), ('bending', 2)), ((1, 1), (1, 2)), frame='body')),
+    Basis('deriv9_body', '9 with derivatives (Nelson), body frame', 'fig4',
+          _projected((('rigid', 1), ('bending', 4)), ((1, 1), (1, 2), (1, 3), (2, 2)),
+                     frame='body')),
+    Basis('floating4', 'floating frame, 4 clamped modes', 'fig4',
+          ('reduced.method=floating', 'reduced.n_modes=4')),
+    Basis('floating8', 'floating frame, 8 clamped modes', 'fig4',
+          ('reduced.method=floating', 'reduced.n_modes=8')),
+)
+
+FIGURES = {
+    'fig2': ('fig2_modes.png', 'Fig. 2: modal bases (seed Part I section 4.1)'),
+    'fig3': ('fig3_derivatives.png',
+             'Fig. 3: modes and modal derivatives (seed Part I section 4.2)'),
+    'fig4': ('fig4_beyond.png', 'Beyond the report: the bases in body axes, and the '
+             'floating-frame modal model'),
+}
+
+
+@dataclass(frozen=True)
+class Case:
+    """A load level and a mesh."""
+
+    key: str
+    label: str
+    moment: float
+    elements: int
+    duration: float
+
+    def overrides(self):
+        """Return the scenario overrides of the case."""
+        return (f'loads.0.moment=[0.0, 0.0, {self.moment!r}]',
+                f'bars.0.elements={self.elements}', f'duration={self.duration!r}')
+
+
+def cases(quick=False):
+    """Return the study's cases: M0, M0/10, M0/100 on 2 and 16 elements (quick: fewer)."""
+    if quick:
+        return (Case('M0_el2', 'M0, 2 elements (the report)', M0, 2, 1.0),
+                Case('M0by10_el4', 'M0/10, 4 elements', M0 / 10.0, 4, 1.0))
+    out = []
+    for div, name in ((1, 'M0'), (10, 'M0/10'), (100, 'M0/100')):
+        for el in (2, 16):
+            label = f'{name}, {el} elements' + (' (the report)' if div == 1 and el == 2
+                                                else '')
+            out.append(Case(f'{name.replace("/", "by")}_el{el}', label, M0 / div, el, 10.0))
+    return tuple(out)
+
+
+@dataclass
+class Run:
+    """The outcome of one run: its time history and what it cost."""
+
+    t: np.ndarray
+    tip: np.ndarray
+    hub_angle: np.ndarray
+    ms_per_step: float
+    failure: str
+    description: str
+
+
+def run(case, overrides=()):
+    """Run ``SCENARIO`` for ``case`` with extra ``overrides``; return the ``Run``.
+
+    Only ``Simulation.advance`` is timed. A failed step ends the run; the history up to it
+    is kept and ``failure`` says what happened.
+    """
+    sim = Simulation(SCENARIO, list(case.overrides()) + list(overrides))
+    t, tip, hub = [sim.t], [sim.observe().tip_deflection], [sim.state.hub_angle]
+    spent = 0.0
+    steps = 0
+    failure = ''
+    end = sim.scenario.duration
+    while sim.t < end - 1e-9 * sim.dt:
+        start = time.perf_counter()
+        try:
+            sim.advance()
+        except FlexDeployError as exc:
+            failure = f'failed at t = {sim.t:.2f} s: {exc}'.split(';')[0]
+            break
+        spent += time.perf_counter() - start
+        steps += 1
+        obs = sim.observe()
+        t.append(sim.t)
+        tip.append(obs.tip_deflection)
+        hub.append(sim.state.hub_angle)
+    description = sim.basis_description() or 'full model'
+    return Run(np.array(t), np.array(tip), np.array(hub), 1e3 * spent / max(steps, 1),
+               failure, description)
+
+
+def compare(full, red, duration):
+    """Return ``(rms_rel, t_10, peak)`` of a reduced run against the full one.
+
+    ``rms_rel``: RMS of the tip error over the whole run relative to the full model's peak
+    (a run that failed counts its missing part as the full model's RMS: an error of 100 %
+    of the signal); ``t_10``: first time the error exceeds 10 % of that peak (the failure
+    time if it failed first, ``inf`` if never); ``peak``: the full model's ``max |tip|``.
+    """
+    peak = float(np.max(np.abs(full.tip)))
+    n = min(len(red.t), len(full.t))
+    err = red.tip[:n] - full.tip[:n]
+    missing = full.tip[n:]
+    sq = float(np.sum(err ** 2) + np.sum(missing ** 2))
+    rms = math.sqrt(sq / len(full.t)) / peak
+    over = np.nonzero(np.abs(err) > 0.1 * peak)[0]
+    if over.size:
+        t_10 = float(full.t[over[0]])
+    elif n < len(full.t):
+        t_10 = float(red.t[-1])
+    else:
+        t_10 = math.inf
+    return rms, t_10, peak
+
+
+def write_csv(path, r):
+    """Write one run's time history."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['t', 'tip_deflection', 'hub_angle'])
+        for row in zip(r.t, r.tip, r.hub_angle):
+            w.writerow([f'{v:.10g}' for v in row])
+
+
+def _figure(path, title, cases_, results, figure):
+    """Draw one figure: a panel per case, the full model and that figure's bases."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    n = len(cases_)
+    cols = 2 if n > 1 else 1
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols + 3.6, 3.0 * rows + 0.6),
+                             squeeze=False)
+    for ax, case in zip(axes.ravel(), cases_):
+        full = results[case.key]['full']
+        ax.plot(full.t, full.tip, 'k-', lw=2.0, label='full model')
+        for b in BASES:
+            if b.figure != figure:
+                continue
+            r = results[case.key][b.key]
+            ax.plot(r.t, r.tip, lw=1.0, label=b.label + (' (failed)' if r.failure else ''))
+        peak = float(np.max(np.abs(full.tip)))
+        ax.set_ylim(-1.6 * peak, 1.6 * peak)
+        ax.set_title(case.label, fontsize=9)
+        ax.set_xlabel('time t [s]')
+        ax.set_ylabel('lateral tip displacement [m]')
+        ax.grid(True, alpha=0.3)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    labels = [lab.replace(' (failed)', '') for lab in labels]
+    right = 1.0 - 3.4 / fig.get_figwidth()
+    fig.legend(handles, labels, loc='center left', bbox_to_anchor=(right + 0.01, 0.5),
+               fontsize=7, frameon=False)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0, right, 0.96))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def study(out_dir, quick=False, progress=print):
+    """Run the study into ``out_dir``; return ``(rows, findings)`` (see the module docstring)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    results = {}
+    rows = []
+    cs = cases(quick)
+    for case in cs:
+        progress(f'[part1] {case.label}: full model')
+        full = run(case)
+        write_csv(out / 'csv' / f'{case.key}__full.csv', full)
+        results[case.key] = {'full': full}
+        rows.append(_row(case, 'full', 'full model', full.description, full, full))
+        for b in BASES:
+            progress(f'[part1] {case.label}: {b.label}')
+            r = run(case, b.overrides)
+            results[case.key][b.key] = r
+            write_csv(out / 'csv' / f'{case.key}__{b.key}.csv', r)
+            rows.append(_row(case, b.key, b.label, r.description, r, full))
+    for figure, (name, title) in FIGURES.items():
+        _figure(out / name, title, cs, results, figure)
+    with open(out / 'part1.csv', 'w', newline='') as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    findings = check_findings(rows, cs)
+    (out / 'part1.md').write_text(markdown(rows, findings, cs, quick))
+    return rows, findings
+
+
+def _row(case, key, label, description, r, full):
+    """Return the table row of one run."""
+    rms, t_10, peak = compare(full, r, case.duration)
+    size = _size(description)
+    return {'case': case.key, 'case_label': case.label, 'basis': key, 'label': label,
+            'size': size, 'rms_error_rel_peak': rms, 't_error_10pct_s': t_10,
+            'full_peak_m': peak, 'ms_per_step': r.ms_per_step,
+            'cost_rel_full': r.ms_per_step / full.ms_per_step if full.ms_per_step else math.nan,
+            'failure': r.failure, 'description': description}
+
+
+def _size(description):
+    """Return the number of basis vectors named in a basis description ('' for the full)."""
+    for word in description.replace('(', ' ').split():
+        if word.isdigit():
+            return int(word)
+    return ''
+
+
+def _get(rows, case, basis):
+    """Return the row of ``basis`` in ``case``."""
+    return next(r for r in rows if r['case'] == case and r['basis'] == basis)
+
+
+def check_findings(rows, cs):
+    """Return the report's Part I findings, each with the numbers that confirm or refute it.
+
+    Each finding is a tuple ``(text of the finding, verdict per case)`` where a verdict is
+    ``(case label, holds: bool, the numbers)``. The criteria are written next to the numbers.
+    """
+    findings = []
+
+    def each(text, test):
+        verdicts = []
+        for c in cs:
+            holds, numbers = test(c.key, c.duration)
+            verdicts.append((c.label, holds, numbers))
+        findings.append((text, verdicts))
+
+    def fixed(key, T):
+        a, b = _get(rows, key, 'modes5'), _get(rows, key, 'modes9')
+        return (a['t_error_10pct_s'] < T and b['t_error_10pct_s'] < T,
+                f"10 % error reached at {_t(a['t_error_10pct_s'])} (5 modes) and "
+                f"{_t(b['t_error_10pct_s'])} (9 modes) of {T:g} s "
+                '(criterion: both before the end)')
+    each('1. None of the fixed modal bases follows the full response for long.', fixed)
+
+    def more(key, T):
+        a, b = _get(rows, key, 'modes5'), _get(rows, key, 'modes9')
+        return (b['rms_error_rel_peak'] < a['rms_error_rel_peak'],
+                f"RMS error {_p(a['rms_error_rel_peak'])} (5 modes), "
+                f"{_p(b['rms_error_rel_peak'])} (9 modes) (criterion: 9 below 5)")
+    each('2. The more modes in the basis, the better the results.', more)
+
+    def updated(key, T):
+        c = _get(rows, key, 'modes3_updated')
+        a, b = _get(rows, key, 'modes5'), _get(rows, key, 'modes9')
+        best_fixed = min(a['rms_error_rel_peak'], b['rms_error_rel_peak'])
+        return (c['rms_error_rel_peak'] < best_fixed and c['cost_rel_full'] > 1.0,
+                f"RMS error {_p(c['rms_error_rel_peak'])} against {_p(best_fixed)} for the "
+                f"best fixed basis, cost {c['cost_rel_full']:.2f} x the full model's "
+                '(criterion: more accurate than the fixed bases and dearer than the full '
+                'model)')
+    each('3. Updating the modes at every step is much better, but costly.', updated)
+
+    def derivs(key, T):
+        pairs = (('deriv5', 'modes5'), ('deriv9', 'modes9'))
+        ratios = [_get(rows, key, d)['rms_error_rel_peak']
+                  / max(_get(rows, key, m)['rms_error_rel_peak'], 1e-300) for d, m in pairs]
+        return (all(0.5 < q < 2.0 for q in ratios),
+                'RMS error with derivatives / with modes only, same size: '
+                + ', '.join(f'{q:.2f}' for q in ratios)
+                + ' (5 and 9 vectors; criterion: within a factor 2: "not improved very much",'
+                ' "depends on the number of vectors rather than their nature")')
+    each('4. Adding modal derivatives does not improve the results very much; what counts '
+         'is the number of vectors.', derivs)
+
+    def promising(key, T):
+        best = min((r for r in rows if r['case'] == key and r['basis'] != 'full'),
+                   key=lambda r: r['rms_error_rel_peak'])
+        return (not (best['rms_error_rel_peak'] < 0.01 and best['cost_rel_full'] < 0.2),
+                f"best reduced model: {best['label']}, RMS error "
+                f"{_p(best['rms_error_rel_peak'])}, cost {best['cost_rel_full']:.2f} x the "
+                'full model (criterion: the finding fails if some reduced model has an '
+                'error below 1 % at a fifth of the cost or less)')
+    each('5. Conclusion: a reduced basis technique is not very promising for this problem.',
+         promising)
+    return findings
+
+
+def _t(value):
+    """Format a time, or 'never'."""
+    return 'never' if math.isinf(value) else f'{value:.2f} s'
+
+
+def _p(value):
+    """Format a ratio as a percentage."""
+    return f'{100.0 * value:.3g} %'
+
+
+def markdown(rows, findings, cs, quick):
+    """Return ``part1.md``."""
+    lines = ['# Part I study: reduced bases for the hub with a flexible beam', '',
+             f'Scenario `{SCENARIO}` (CASES.md); lateral tip displacement in the hub frame '
+             'against the full model of the same case. Error: RMS over the run relative to '
+             "the full model's peak; t(10 %): when the error first exceeds 10 % of that "
+             "peak; cost: solver time per step relative to the full model's in the same "
+             'run (same dt).' + (' **Quick run (CI size): 1 s per case.**' if quick else ''),
+             '']
+    for c in cs:
+        lines += [f'## {c.label}', '',
+                  '| basis | size | RMS error / peak | t(10 %) | ms per step | cost / full '
+                  '| note |', '| --- | --- | --- | --- | --- | --- | --- |']
+        for r in rows:
+            if r['case'] != c.key:
+                continue
+            note = r['failure'] or ''
+            if r['basis'] == 'full':
+                note = f"peak {r['full_peak_m']:.4g} m"
+            lines.append(f"| {r['label']} | {r['size']} | {_p(r['rms_error_rel_peak'])} | "
+                         f"{_t(r['t_error_10pct_s'])} | {r['ms_per_step']:.3f} | "
+                         f"{r['cost_rel_full']:.2f} | {note} |")
+        lines.append('')
+    lines += ["## The report's findings (section 5), checked", '']
+    for text, verdicts in findings:
+        lines.append(f'**{text}**')
+        lines.append('')
+        for label, holds, numbers in verdicts:
+            lines.append(f"- {label}: {'holds' if holds else '**does not hold**'}: {numbers}")
+        lines.append('')
+    return '\n'.join(lines) + '\n'
+
+
+def add_parser(study_subparsers):
+    """Register ``study part1``."""
+    p = study_subparsers.add_parser('part1', help="the seed report's Part I study (reduced "
+                                    'bases, Figs. 2 and 3) and the floating-frame model')
+    p.add_argument('--out', default='study_part1', help='output folder (default %(default)s)')
+    p.add_argument('--quick', action='store_true',
+                   help="CI size: two cases of 1 s (the report's mesh at M0; M0/10 on 4 "
+                        'elements)')
+    p.set_defaults(func=_cmd)
+
+
+def _cmd(args):
+    """Run ``study part1``."""
+    start = time.perf_counter()
+    try:
+        study(args.out, quick=args.quick)
+    except FlexDeployError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    print(f'[part1] wrote {args.out}/part1.md, fig2_modes.png, fig3_derivatives.png, '
+          f'fig4_beyond.png and csv/ in {time.perf_counter() - start:.0f} s')
+    return 0
