@@ -106,8 +106,11 @@ class ModalTracker:
 
     ``n_modes``: elastic modes kept; ``recompute_angle`` [rad]: the basis is recomputed when
     any hinge angle moved more than this since the last basis (and after :meth:`reset`).
-    Attribute ``recomputations`` counts the eigensolves.
+    Attribute ``recomputations`` counts the eigensolves; ``label``: the published arrays'
+    dimension label.
     """
+
+    label = 'mode'
 
     def __init__(self, n_modes, recompute_angle):
         self.n_modes = int(n_modes)
@@ -132,6 +135,45 @@ class ModalTracker:
             self.recomputations += 1
         return b.frequencies, modal_amplitudes(b, sim.model, sim.state, sim.inputs)
 
+    def diagnostic_values(self, sim):
+        """Return the key-values this source adds to the diagnostic status: none."""
+        return []
+
+
+class ReducedCoordinates:
+    """The coordinates of a reduced-basis integrator, in place of the modal amplitudes.
+
+    For a scenario with a ``reduced:`` block (``Simulation.reduced``): the amplitudes are
+    ``sim.reduced_coordinates()`` (layout label ``reduced``), no modes are computed, and the
+    frequencies are an empty array. Same interface as :class:`ModalTracker`
+    (``recompute_angle`` is kept but unused; ``recomputations`` stays 0).
+    """
+
+    label = 'reduced'
+
+    def __init__(self, recompute_angle=0.05):
+        self.recompute_angle = float(recompute_angle)
+        self.recomputations = 0
+
+    def reset(self):
+        """Nothing to forget: the integrator owns its basis."""
+
+    def update(self, sim, hinge_angles):
+        """Return ``(frequencies, amplitudes)``: an empty array and the reduced coordinates.
+
+        ``amplitudes``: ``sim.reduced_coordinates()``, shape (n,), in the integrator's
+        units (``sim.basis_description()``); ``hinge_angles`` is not used.
+        """
+        return _NO_FREQUENCIES, np.asarray(sim.reduced_coordinates(), dtype=float).ravel()
+
+    def diagnostic_values(self, sim):
+        """Return ``[('reduced basis', description), ('reduced coordinates', n)]``."""
+        n = int(np.size(sim.reduced_coordinates()))
+        return [('reduced basis', str(sim.basis_description())), ('reduced coordinates', n)]
+
+
+_NO_FREQUENCIES = np.zeros(0)
+
 
 class Outputs:
     """Build, serialize, publish and record the node's messages.
@@ -145,6 +187,8 @@ class Outputs:
         n_modes, recompute_angle: of the :class:`ModalTracker`.
 
     Attributes:
+        modal: where the modal topics come from: a :class:`ModalTracker`, or for a
+            reduced-basis scenario (``sim.reduced``) :class:`ReducedCoordinates`.
         recording_error: why the recording stopped early, or None.
         last: ``{key: (stamp_ns, serialized bytes)}`` of the last message of each topic.
     """
@@ -158,7 +202,10 @@ class Outputs:
         self.publishers = dict(publishers or {})
         self.recorder = recorder
         self.recording_error = None
-        self.modal = ModalTracker(n_modes, recompute_angle)
+        if sim.reduced:
+            self.modal = ReducedCoordinates(recompute_angle)
+        else:
+            self.modal = ModalTracker(n_modes, recompute_angle)
         self.last = {}
         model = sim.model
         self.hinge_names = tuple(model.hinge_names)
@@ -202,22 +249,28 @@ class Outputs:
     def publish_sample(self, obs, ns):
         """Publish and record the state topics of ``obs``, stamped ``ns`` [ns].
 
-        Odometry, bar poses, joint states, modal amplitudes and frequencies, markers.
+        Odometry, bar poses, joint states, modal amplitudes and frequencies (for a
+        reduced-basis scenario: its coordinates and an empty array), markers.
         """
         view = messages.world_view(obs, self.mean_motion)
         frequencies, amplitudes = self.modal.update(self.sim, obs.hinge_angles)
         self.emit('odometry', messages.odometry(view, ns, self.frame_id, self.hub_frame_id), ns)
         self.emit('poses', messages.pose_array(view, ns, self.frame_id), ns)
         self.emit('joint_states', messages.joint_state(self.hinge_names, obs, ns), ns)
-        self.emit('modal_amplitudes', messages.labelled_array(amplitudes), ns)
+        self.emit('modal_amplitudes', messages.labelled_array(amplitudes, self.modal.label),
+                  ns)
         self.emit('modal_frequencies', messages.labelled_array(frequencies), ns)
         self.emit('markers', messages.markers(view, ns, self.frame_id, self.bar_slices,
                                               self.hub_size, self.line_width, self.has_hub),
                   ns)
 
     def publish_diagnostics(self, ns, level, message, values):
-        """Publish and record the solver's diagnostic status (``level`` 'ok', 'warn', ...)."""
-        values = list(values) + self.recording_values()
+        """Publish and record the solver's diagnostic status (``level`` 'ok', 'warn', ...).
+
+        ``values`` are followed by the reduced basis's key-values (a reduced-basis scenario
+        only) and the recording's.
+        """
+        values = list(values) + self.modal.diagnostic_values(self.sim) + self.recording_values()
         return self.emit('diagnostics', messages.diagnostic_array(ns, level, message, values),
                          ns)
 

@@ -1,0 +1,207 @@
+"""The parameters of ``sim_node``: what each one is, declaring them, checking their values.
+
+``PARAMETERS`` lists every parameter once (default, ROS type, description, range, read-only;
+README, "Parameters"). ``declare_parameters`` declares them on the node and returns their
+checked start values; ``checked_updates`` checks a runtime ``set_parameters`` request the
+same way (``SimNode`` then hands the accepted values to the parts they concern). A bad value
+raises ``NodeConfigError`` naming the parameter, the value and what is allowed.
+"""
+
+import dataclasses
+import math
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
+from rclpy.parameter import Parameter
+
+from flex_deploy_sim.errors import FlexDeployError
+
+INF = float('inf')
+
+PARAMETER_HELP = """parameters (set with --ros-args -p NAME:=VALUE or --params-file FILE):
+  scenario               scenario file or bundled name (read-only) [case1_2bar_L1_iratio5]
+  scenario_overrides     KEY=VALUE scenario overrides, string array (read-only) [[]]
+  real_time_factor       1.0 paces to the wall clock, 0.0 = as fast as possible [1.0]
+  publish_period         sim seconds between published samples, >= dt [0.1]
+  tick_period            wall seconds between ticks of the stepping timer [0.02]
+  duration               exit after this much sim time [s]; 0.0 = run until stopped [0.0]
+  auto_deploy            follow the scenario's hinge schedules, else hold [true]
+  frame_id, hub_frame_id world and hub frame ids (read-only) [world, hub]
+  record_path            MCAP file or folder; empty = no recording (read-only) ['']
+  record_overwrite       replace an existing recording there, else refuse (read-only) [false]
+  replay_commands        MCAP whose recorded commands are re-applied (read-only) ['']
+  modal.n_modes          elastic modes published, 1..50 (read-only) [4]
+  modal.recompute_angle  hinge motion [rad] after which the modes are recomputed [0.05]
+  default_max_rate       rate limit [rad/s] of a hinge target without one [0.05]
+  max_accel              acceleration limit [rad/s^2] of hinge moves [0.01]
+"""
+
+
+class NodeConfigError(FlexDeployError, ValueError):
+    """A parameter of the node is invalid (the message names it, its value and the range)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ParameterSpec:
+    """One node parameter: default, ROS type name, description, range, read-only flag.
+
+    ``low``/``high``: the closed range of a number; ``strict_low``: the value must be
+    greater than ``low`` (checked by :func:`check_parameter`; the descriptor holds the
+    closed range).
+    """
+
+    name: str
+    default: object
+    kind: str            # 'string', 'double', 'integer', 'bool', 'string_array'
+    description: str
+    low: float = None
+    high: float = None
+    strict_low: bool = False
+    read_only: bool = False
+
+
+PARAMETERS = (
+    ParameterSpec('scenario', 'case1_2bar_L1_iratio5', 'string',
+                  'scenario file path, or the name of a bundled scenario', read_only=True),
+    ParameterSpec('scenario_overrides', [], 'string_array',
+                  'KEY=VALUE overrides of the scenario (dotted key paths, YAML values)',
+                  read_only=True),
+    ParameterSpec('real_time_factor', 1.0, 'double',
+                  'sim seconds per wall second; 0 = as fast as possible', 0.0, INF),
+    ParameterSpec('publish_period', 0.1, 'double',
+                  'sim seconds between published samples; snapped to whole solver steps, '
+                  'must be >= the solver step', 0.0, INF, strict_low=True),
+    ParameterSpec('tick_period', 0.02, 'double',
+                  'wall seconds between ticks of the stepping timer (steady clock)', 0.0,
+                  10.0, strict_low=True),
+    ParameterSpec('duration', 0.0, 'double',
+                  'exit cleanly after this much sim time [s]; 0 = run until stopped', 0.0,
+                  INF),
+    ParameterSpec('auto_deploy', True, 'bool',
+                  "follow the scenario's hinge schedules from t = 0 (true) or hold the "
+                  'initial hinge angles and wait for commands (false); applies at start and '
+                  'at every reset'),
+    ParameterSpec('frame_id', 'world', 'string',
+                  'world frame id (N, or the orbit frame O in orbit)', read_only=True),
+    ParameterSpec('hub_frame_id', 'hub', 'string', 'hub body frame id (B)', read_only=True),
+    ParameterSpec('record_path', '', 'string',
+                  'MCAP file (.mcap) or bag folder to record to; empty = no recording',
+                  read_only=True),
+    ParameterSpec('record_overwrite', False, 'bool',
+                  'let record_path replace an existing recording (false: refuse to start)',
+                  read_only=True),
+    ParameterSpec('replay_commands', '', 'string',
+                  'an MCAP recording whose hinge commands are re-applied at their sim times',
+                  read_only=True),
+    ParameterSpec('modal.n_modes', 4, 'integer', 'elastic modes published', 1, 50,
+                  read_only=True),
+    ParameterSpec('modal.recompute_angle', 0.05, 'double',
+                  'hinge motion [rad] since the last modes after which they are recomputed',
+                  0.0, INF, strict_low=True),
+    ParameterSpec('default_max_rate', 0.05, 'double',
+                  'rate limit [rad/s] of a hinge target given without one', 0.0, INF,
+                  strict_low=True),
+    ParameterSpec('max_accel', 0.01, 'double',
+                  'acceleration limit [rad/s^2] of every planned hinge move', 0.0, INF,
+                  strict_low=True),
+)
+SPECS = {spec.name: spec for spec in PARAMETERS}
+ROS_TYPES = {'string': ParameterType.PARAMETER_STRING,
+             'double': ParameterType.PARAMETER_DOUBLE,
+             'integer': ParameterType.PARAMETER_INTEGER,
+             'bool': ParameterType.PARAMETER_BOOL,
+             'string_array': ParameterType.PARAMETER_STRING_ARRAY}
+
+
+def check_parameter(name, value):
+    """Return ``value`` of parameter ``name`` checked (numbers finite, in range), or raise.
+
+    Raises NodeConfigError naming the parameter, the value and what is allowed.
+    """
+    spec = SPECS[name]
+    if spec.kind in ('double', 'integer'):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise NodeConfigError(f'parameter {name} must be a number, got {value!r}')
+        if isinstance(value, float) and math.isnan(value):
+            raise NodeConfigError(f'parameter {name} must not be NaN')
+        low_ok = value > spec.low if spec.strict_low else value >= spec.low
+        if not low_ok or value > spec.high:
+            lo = '(' if spec.strict_low else '['
+            raise NodeConfigError(f'parameter {name} must be in {lo}{spec.low}, {spec.high}], '
+                                  f'got {value!r}')
+        if spec.kind == 'double' and math.isinf(value) and spec.high == INF:
+            raise NodeConfigError(f'parameter {name} must be finite, got {value!r}')
+    if spec.kind == 'string_array':
+        value = list(value)
+    return value
+
+
+def publish_steps(period, dt):
+    """Return the solver steps between published samples: ``publish_period`` [s] / ``dt`` [s].
+
+    Rounded to whole steps; raises NodeConfigError when the period is shorter than a step.
+    """
+    steps = round(period / dt)
+    if period < dt * (1.0 - 1e-9) or steps < 1:
+        raise NodeConfigError(
+            f'parameter publish_period must be >= the solver step dt = {dt:g} s, got '
+            f'{period!r}')
+    return steps
+
+
+def descriptor(spec):
+    """Return the ``ParameterDescriptor`` of a ``ParameterSpec`` (type, range, read-only)."""
+    d = ParameterDescriptor(type=ROS_TYPES[spec.kind], description=spec.description,
+                            read_only=spec.read_only)
+    if spec.kind == 'double' and spec.low is not None:
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    if spec.kind == 'integer' and spec.low is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                        step=1)]
+    return d
+
+
+def declare_parameters(node):
+    """Declare every parameter on ``node``; return ``{name: checked value}``.
+
+    Raises NodeConfigError for a bad value (overrides and parameter files included).
+    """
+    cfg = {}
+    for spec in PARAMETERS:
+        d = descriptor(spec)
+        if spec.kind == 'string_array':
+            # An empty list cannot carry its type: declare the type, default []. An
+            # empty override (which rclpy would retype as BYTE_ARRAY) is the default.
+            given = node._parameter_overrides.get(spec.name)
+            if given is not None and given.value is not None and len(given.value) == 0:
+                del node._parameter_overrides[spec.name]
+            param = node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, d)
+            value = param.value if param.type_ != Parameter.Type.NOT_SET else []
+        else:
+            value = node.declare_parameter(spec.name, spec.default, d).value
+        cfg[spec.name] = check_parameter(spec.name, value)
+    return cfg
+
+
+def checked_updates(params, dt):
+    """Return ``{name: checked value}`` of the node's parameters among ``params``.
+
+    ``params``: the ``rclpy.parameter.Parameter`` list of a ``set_parameters`` request
+    (names that are not the node's are left out); ``dt``: the solver step [s], the lower
+    bound of ``publish_period``. Raises NodeConfigError for the first bad value.
+    """
+    updates = {}
+    for p in params:
+        if p.name not in SPECS:
+            continue
+        value = check_parameter(p.name, p.value)
+        if p.name == 'publish_period':
+            publish_steps(value, dt)
+        updates[p.name] = value
+    return updates
+
+
+def parameter_strings(cfg):
+    """Return the parameter values as strings (the recording's ``parameters`` metadata)."""
+    return {name: str(value) for name, value in cfg.items()}
