@@ -10,6 +10,7 @@ Sub-commands:
 - ``modes SCENARIO``: the lowest modes and their kinds
   (:mod:`flex_deploy_sim.studies.modes_command`).
 - ``study part1``: the seed report's Part I study (:mod:`flex_deploy_sim.studies.part1`).
+- ``plot RUN``: one figure of a run's CSV or MCAP (:mod:`flex_deploy_sim.studies.plot`).
 
 Each sub-command parser sets ``func``, called with the parsed arguments; its return value is
 the exit code.
@@ -23,6 +24,7 @@ from flex_deploy_sim import __version__
 from flex_deploy_sim import resources
 from flex_deploy_sim.studies import modes_command
 from flex_deploy_sim.studies import part1
+from flex_deploy_sim.studies import plot
 
 
 def _cmd_info(args):
@@ -120,6 +122,7 @@ def build_parser():
     summary.set_defaults(func=_cmd_summary)
     _add_optional_commands(subparsers)
     modes_command.add_parser(subparsers)
+    plot.add_parser(subparsers)
     study = subparsers.add_parser('study', help="the seed report's studies, with figures")
     studies = study.add_subparsers(dest='study', metavar='STUDY')
     studies.required = True
