@@ -31,6 +31,8 @@ setup(
         ('share/' + package_name + '/config/scenarios', _files('config/scenarios/*.yaml')),
     ],
     install_requires=['setuptools'],
+    # The sweep's optional cluster backend: pip install flex_deploy_sim[dask].
+    extras_require={'dask': ['distributed']},
     zip_safe=True,
     maintainer='flex_deploy_sim maintainers',
     maintainer_email='maintainers@flex-deploy-sim.org',

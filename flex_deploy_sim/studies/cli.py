@@ -11,6 +11,8 @@ Sub-commands:
   (:mod:`flex_deploy_sim.studies.modes_command`).
 - ``study part1``: the seed report's Part I study (:mod:`flex_deploy_sim.studies.part1`).
 - ``plot RUN``: one figure of a run's CSV or MCAP (:mod:`flex_deploy_sim.studies.plot`).
+- ``sweep SCENARIO --vary KEY=V1,V2,...``: runs of the product of values, locally or on
+  Dask (:mod:`flex_deploy_sim.studies.sweep`).
 
 Each sub-command parser sets ``func``, called with the parsed arguments; its return value is
 the exit code.
@@ -25,6 +27,7 @@ from flex_deploy_sim import resources
 from flex_deploy_sim.studies import modes_command
 from flex_deploy_sim.studies import part1
 from flex_deploy_sim.studies import plot
+from flex_deploy_sim.studies import sweep
 
 
 def _cmd_info(args):
@@ -123,6 +126,7 @@ def build_parser():
     _add_optional_commands(subparsers)
     modes_command.add_parser(subparsers)
     plot.add_parser(subparsers)
+    sweep.add_parser(subparsers)
     study = subparsers.add_parser('study', help="the seed report's studies, with figures")
     studies = study.add_subparsers(dest='study', metavar='STUDY')
     studies.required = True
