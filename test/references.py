@@ -5,6 +5,8 @@ Each entry names its source. Lengths, forces and stiffnesses are in consistent u
 
 import numpy as np
 
+from flex_deploy_sim.studies import closed_form
+
 # Inextensible elastica: cantilever under a dead transverse tip load P (CASES.md,
 # "Verification problems"; the classical elliptic-integral solution, e.g. Mattiasson 1981,
 # IJNME 17). Keys: P L^2 / EI. Values: (vertical tip deflection / L,
@@ -89,51 +91,12 @@ def end_moment_circle(L, EI, M):
     return np.array([np.sin(k * L) / k, (1.0 - np.cos(k * L)) / k])
 
 
-def case1_two_bar_rate(theta, I_hub, m, length):
-    """Return dpsi/dtheta of the rigid two-bar Case 1 (CASES.md closed form).
-
-    ``dpsi/dtheta = -(1/3 - cos(theta)/2) / (I_hub/(m length^2) + 5/3 - cos(theta))`` for two bars
-    of mass m and length length each, hub centre fixed, zero angular momentum.
-    """
-    c = np.cos(theta)
-    return -(1.0 / 3.0 - c / 2.0) / (I_hub / (m * length * length) + 5.0 / 3.0 - c)
-
-
-def planar_chain_momentum(n_bars, I_hub, m, length, theta, psi_dot, theta_dot):
-    """Return the angular momentum about the hub centre of the rigid Case 1 chain [kg m^2/s].
-
-    First principles, independent of the simulator: ``n_bars`` uniform rods of mass m and
-    length length in the accordion fold of CASES.md (bar 1 along the hub's x axis from its centre;
-    hinge k opens by theta with alternating sense, so bar k's direction relative to the hub
-    is 0, pi + theta, 0, pi + theta, ...), the hub turning at psi_dot, every hinge at
-    theta_dot. A rod with root c, direction angle phi and rate phi_dot contributes
-    ``m [c x c_dot + (length/2)(c x e_perp phi_dot + e x c_dot) + length^2/3 phi_dot]``.
-    """
-    H = I_hub * psi_dot
-    c = np.zeros(2)
-    c_dot = np.zeros(2)
-    for k in range(n_bars):
-        odd = k % 2 == 1
-        phi = np.pi + theta if odd else 0.0
-        phi_dot = psi_dot + (theta_dot if odd else 0.0)
-        e = np.array([np.cos(phi), np.sin(phi)])
-        e_perp = np.array([-np.sin(phi), np.cos(phi)])
-
-        def cross(a, b):
-            return a[0] * b[1] - a[1] * b[0]
-
-        H += m * (cross(c, c_dot) + 0.5 * length * (cross(c, e_perp) * phi_dot + cross(e, c_dot))
-                  + length * length / 3.0 * phi_dot)
-        c_dot = c_dot + length * phi_dot * e_perp
-        c = c + length * e
-    return H
-
-
-def planar_chain_rate(n_bars, I_hub, m, length, theta):
-    """Return dpsi/dtheta of the rigid chain from zero angular momentum (psi-independent)."""
-    a = planar_chain_momentum(n_bars, I_hub, m, length, theta, 1.0, 0.0)
-    b = planar_chain_momentum(n_bars, I_hub, m, length, theta, 0.0, 1.0)
-    return -b / a
+# The rigid Case 1 closed form (CASES.md) lives in the package, which the study commands
+# draw with the rigid curves; it is independent of the simulator (first principles of a rod
+# chain, flex_deploy_sim.studies.closed_form). The tests use it under these names.
+case1_two_bar_rate = closed_form.two_bar_rate
+planar_chain_momentum = closed_form.chain_momentum
+planar_chain_rate = closed_form.chain_rate
 
 
 def gravity_gradient_torque(n, e_R, I_N):

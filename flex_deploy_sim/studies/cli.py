@@ -26,6 +26,7 @@ from flex_deploy_sim import __version__
 from flex_deploy_sim import resources
 from flex_deploy_sim.studies import modes_command
 from flex_deploy_sim.studies import part1
+from flex_deploy_sim.studies import part2
 from flex_deploy_sim.studies import plot
 from flex_deploy_sim.studies import sweep
 
@@ -131,6 +132,7 @@ def build_parser():
     studies = study.add_subparsers(dest='study', metavar='STUDY')
     studies.required = True
     part1.add_parser(studies)
+    part2.add_parser(studies)
     return parser
 
 

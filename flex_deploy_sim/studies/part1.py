@@ -26,13 +26,13 @@ import csv
 from dataclasses import dataclass
 import math
 from pathlib import Path
-import sys
 import time
 
 import numpy as np
 
 from flex_deploy_sim.errors import FlexDeployError
 from flex_deploy_sim.simulation import Simulation
+from flex_deploy_sim.studies.common import study_command
 
 SCENARIO = 'part1_hub_beam'
 M0 = 1.0e6
@@ -416,17 +416,6 @@ def add_parser(study_subparsers):
     p.add_argument('--quick', action='store_true',
                    help="CI size: two cases of 1 s (the report's mesh at M0; M0/10 on 4 "
                         'elements)')
-    p.set_defaults(func=_cmd)
-
-
-def _cmd(args):
-    """Run ``study part1``."""
-    start = time.perf_counter()
-    try:
-        study(args.out, quick=args.quick)
-    except FlexDeployError as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
-    print(f'[part1] wrote {args.out}/part1.md, fig2_modes.png, fig3_derivatives.png, '
-          f'fig4_beyond.png and csv/ in {time.perf_counter() - start:.0f} s')
-    return 0
+    p.set_defaults(func=study_command(
+        'part1', study, 'part1.md, part1.csv, fig2_modes.png, fig3_derivatives.png, '
+        'fig4_beyond.png and csv/'))
