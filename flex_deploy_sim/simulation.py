@@ -95,7 +95,9 @@ class Simulation:
         """Return to the scenario's initial state and schedules."""
         self.inputs = default_inputs(self.scenario)
         self.stepper.reset()
-        self.state = initial_state(self.model, self.inputs)
+        # A reduced integrator may carry its own coordinates in its states.
+        start = getattr(self.stepper, 'initial_state', None)
+        self.state = start(self.inputs) if start else initial_state(self.model, self.inputs)
         self.last_report = None
 
     def set_inputs(self, inputs):

@@ -8,6 +8,8 @@ hub axis is what the basis's rigid mode balances (measured, bounded here and sta
 README).
 """
 
+import json
+
 import numpy as np
 import pytest
 
@@ -54,6 +56,11 @@ def _run(overrides, until):
                                      'in-plane bending modes of the basis, each in 1..2'),
     ('reduced.update_every=-1', 'reduced.update_every must be >= 0'),
     ('reduced.shift=1', 'reduced.shift is not a known key'),
+    ('reduced.kinds=[shear]', 'reduced.kinds[0] must be one of bending_in_plane, '
+                              'bending_out_of_plane, axial, torsion (or bending)'),
+    ('reduced.kinds=[]', 'reduced.kinds must be a non-empty list of mode kinds'),
+    ('reduced.nonlinearity=cubicle', 'reduced.nonlinearity must be one of cubic, quadratic, '
+                                     'centrifugal, linear'),
 ])
 def test_bad_reduced_blocks_name_the_key(override, message):
     with pytest.raises(ScenarioError) as err:
@@ -65,7 +72,7 @@ def test_reduced_block_round_trips():
     sc = load_scenario(PART1, ['reduced.method=projected'] + REPORT_BASES['deriv9'])
     assert sc.reduced.modes == (('rigid', 1), ('bending_in_plane', 4))
     assert sc.reduced.derivatives == ((1, 1), (1, 2), (1, 3), (2, 2))
-    again = load_scenario(PART1, [f'reduced={sc.to_dict()["reduced"]}'])
+    again = load_scenario(PART1, [f'reduced={json.dumps(sc.to_dict()["reduced"])}'])
     assert again == sc
 
 

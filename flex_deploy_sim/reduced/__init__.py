@@ -15,6 +15,7 @@ def make_reduced_stepper(model, reduced, solver_settings):
     """Return the reduced-basis integrator of ``reduced`` (a ``ReducedSettings``)."""
     if reduced.method == 'floating':
         from flex_deploy_sim.reduced.floating import FloatingStepper
-        return FloatingStepper(model, reduced, solver_settings)
+        return FloatingStepper(model, reduced, solver_settings, kinds=reduced.kinds,
+                               nonlinearity=reduced.nonlinearity)
     from flex_deploy_sim.reduced.projected import ProjectedStepper
     return ProjectedStepper(model, reduced, solver_settings)

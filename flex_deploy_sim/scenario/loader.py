@@ -51,6 +51,7 @@ MODE_KIND_ALIASES = {'bending': 'bending_in_plane'}
 """``bending`` in a ``reduced.modes`` mapping: the report's (planar) bending modes."""
 DERIVATIVE_METHODS = ('nelson', 'static')
 REDUCED_FRAMES = ('inertial', 'body')
+FLOATING_NONLINEARITIES = ('cubic', 'quadratic', 'centrifugal', 'linear')
 
 NODES_PER_ELEMENT_ADDED = 2
 """Each 3-node element adds two nodes to a bar: a bar of n elements has 2 n + 1 nodes."""
@@ -72,7 +73,7 @@ _LOAD_KEYS = ('target', 'bar', 'node', 'frame', 'force', 'moment', 'time_functio
 _ORBIT_KEYS = ('altitude', 'mu', 'earth_radius', 'initial_direction', 'initial_rate',
                'gravity_gradient')
 _REDUCED_KEYS = ('method', 'modes', 'derivatives', 'derivative_method', 'update_every',
-                 'frame', 'n_modes', 'derivative_step')
+                 'frame', 'n_modes', 'kinds', 'nonlinearity', 'derivative_step')
 _SOLVER_KEYS = ('scheme', 'dt', 'convergence', 'residual_tol', 'increment_tol',
                 'max_iterations', 'max_step_cuts', 'predictor', 'rotary_inertia',
                 'tangent_reuse', 'tangent_refresh', 'element_tangent', 'rho_inf')
@@ -373,6 +374,10 @@ class ReducedSettings:
             structure's mean rotation about the hub and moves the structure along its rigid
             modes by exact rotations, so that a finite rigid rotation stays rigid.
         n_modes: floating: elastic modes per bar (the bar clamped in its own frame).
+        kinds: floating: the kinds of those modes (a tuple of ``MODE_KINDS`` but ``rigid``),
+            or None for the lowest modes of every kind.
+        nonlinearity: floating: the elastic model, ``cubic`` (the modes' cubic manifold),
+            ``quadratic``, ``centrifugal`` or ``linear`` (``reduced.floating``).
         derivative_step: size of the configuration perturbation of the central differences
             of the tangent along a mode (seed eq. 3.9), as its largest nodal displacement
             relative to the structure's characteristic length.
@@ -385,6 +390,8 @@ class ReducedSettings:
     update_every: int
     frame: str
     n_modes: int
+    kinds: Optional[tuple]
+    nonlinearity: str
     derivative_step: float
 
     def to_dict(self):
@@ -394,6 +401,8 @@ class ReducedSettings:
                 'derivative_method': self.derivative_method,
                 'update_every': self.update_every, 'frame': self.frame,
                 'n_modes': self.n_modes,
+                'kinds': None if self.kinds is None else list(self.kinds),
+                'nonlinearity': self.nonlinearity,
                 'derivative_step': self.derivative_step}
 
 
@@ -735,6 +744,24 @@ def _solver(data, source):
         rho_inf=f.float('rho_inf', 0.9, ge=0.0, le=1.0))
 
 
+def _floating_kinds(raw, path, source):
+    """Return the ``reduced.kinds`` list as a tuple of mode kinds, or None."""
+    if raw is None:
+        return None
+    allowed = tuple(k for k in MODE_KINDS if k != 'rigid')
+    if not isinstance(raw, list) or not raw:
+        raise ScenarioError(f'{path} must be a non-empty list of mode kinds ({", ".join(allowed)}'
+                            f', or bending), got {_describe(raw)}', source, path)
+    kinds = []
+    for i, name in enumerate(raw):
+        kind = MODE_KIND_ALIASES.get(name, name) if isinstance(name, str) else name
+        if kind not in allowed:
+            raise ScenarioError(f'{path}[{i}] must be one of {", ".join(allowed)} (or bending), '
+                                f'got {_describe(name)}', source, f'{path}[{i}]')
+        kinds.append(kind)
+    return tuple(kinds)
+
+
 def _reduced(data, source):
     """Return the ReducedSettings of the ``reduced`` mapping, or None."""
     if data is None:
@@ -782,6 +809,8 @@ def _reduced(data, source):
         derivative_method=f.enum('derivative_method', DERIVATIVE_METHODS, 'nelson'),
         update_every=f.int('update_every', 0, ge=0),
         frame=f.enum('frame', REDUCED_FRAMES, 'inertial'), n_modes=f.int('n_modes', 4, ge=1),
+        kinds=_floating_kinds(f.raw('kinds', None), f.path('kinds'), source),
+        nonlinearity=f.enum('nonlinearity', FLOATING_NONLINEARITIES, 'cubic'),
         derivative_step=f.float('derivative_step', 1e-4, gt=0.0, le=0.1))
 
 

@@ -87,10 +87,13 @@ BASES = (
     Basis('deriv9_body', '9 with derivatives (Nelson), body frame', 'fig4',
           _projected((('rigid', 1), ('bending', 4)), ((1, 1), (1, 2), (1, 3), (2, 2)),
                      frame='body')),
-    Basis('floating4', 'floating frame, 4 clamped modes', 'fig4',
-          ('reduced.method=floating', 'reduced.n_modes=4')),
-    Basis('floating8', 'floating frame, 8 clamped modes', 'fig4',
-          ('reduced.method=floating', 'reduced.n_modes=8')),
+    Basis('floating2', 'floating frame, 2 in-plane clamped modes (cubic)', 'fig4',
+          ('reduced.method=floating', 'reduced.n_modes=2', 'reduced.kinds=[bending]')),
+    Basis('floating3', 'floating frame, 3 in-plane clamped modes (cubic)', 'fig4',
+          ('reduced.method=floating', 'reduced.n_modes=3', 'reduced.kinds=[bending]')),
+    Basis('floating3_linear', 'floating frame, 3 in-plane clamped modes, linear', 'fig4',
+          ('reduced.method=floating', 'reduced.n_modes=3', 'reduced.kinds=[bending]',
+           'reduced.nonlinearity=linear')),
 )
 
 FIGURES = {
