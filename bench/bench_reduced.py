@@ -30,6 +30,12 @@ def main(argv=None):
     print(f'machine: {platform.machine()}, {os.cpu_count()} cores, Python '
           f'{platform.python_version()}; part1_hub_beam, moment {args.moment:g} N m, '
           f'{args.duration:g} s, dt 0.01 s')
+    # Warm-up: the first use of the compiled full step and of the floating kernels compiles
+    # (or loads) them; do it before anything is timed.
+    warm = Case('warm', 'warm-up', args.moment, 2, 0.02)
+    run(warm)
+    for b in BASES:
+        run(warm, b.overrides)
     print('| elements | model | ms per step | cost / full | RMS error / peak | note |')
     print('| --- | --- | --- | --- | --- | --- |')
     for el in args.elements:

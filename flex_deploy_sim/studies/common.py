@@ -28,3 +28,18 @@ def study_command(tag, study, outputs):
               f'{time.perf_counter() - start:.0f} s')
         return 0
     return run
+
+
+def save_small_png(fig, path, dpi=100, colours=64):
+    """Save a matplotlib figure as a small PNG: ``dpi``, a ``colours``-colour palette.
+
+    Line plots lose nothing visible to the palette; the files are a few tens of kB, small
+    enough to commit (``docs/``).
+    """
+    import io
+
+    from PIL import Image
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format='png')
+    buf.seek(0)
+    Image.open(buf).convert('RGB').quantize(colours).save(path, optimize=True)

@@ -32,7 +32,7 @@ import numpy as np
 
 from flex_deploy_sim.errors import FlexDeployError
 from flex_deploy_sim.simulation import Simulation
-from flex_deploy_sim.studies.common import study_command
+from flex_deploy_sim.studies.common import save_small_png, study_command
 
 SCENARIO = 'part1_hub_beam'
 M0 = 1.0e6
@@ -244,7 +244,7 @@ def _figure(path, title, cases_, results, figure):
                fontsize=7, frameon=False)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0, right, 0.96))
-    fig.savefig(path, dpi=110)
+    save_small_png(fig, path)
     plt.close(fig)
 
 
@@ -356,13 +356,18 @@ def check_findings(rows, cs):
          'is the number of vectors.', derivs)
 
     def promising(key, T):
-        best = min((r for r in rows if r['case'] == key and r['basis'] != 'full'),
-                   key=lambda r: r['rms_error_rel_peak'])
-        return (not (best['rms_error_rel_peak'] < 0.01 and best['cost_rel_full'] < 0.2),
-                f"best reduced model: {best['label']}, RMS error "
-                f"{_p(best['rms_error_rel_peak'])}, cost {best['cost_rel_full']:.2f} x the "
-                'full model (criterion: the finding fails if some reduced model has an '
-                'error below 1 % at a fifth of the cost or less)')
+        reduced = [r for r in rows if r['case'] == key and r['basis'] != 'full']
+        good = [r for r in reduced if r['rms_error_rel_peak'] < 0.01]
+        paying = [r for r in good if r['cost_rel_full'] <= 0.2]
+        best = min(reduced, key=lambda r: r['rms_error_rel_peak'])
+        text = (f"most accurate: {best['label']}, RMS error {_p(best['rms_error_rel_peak'])} "
+                f"at {best['cost_rel_full']:.2f} x the full model's cost")
+        if good:
+            cheap = min(good, key=lambda r: r['cost_rel_full'])
+            text += (f"; cheapest under 1 %: {cheap['label']}, "
+                     f"{_p(cheap['rms_error_rel_peak'])} at {cheap['cost_rel_full']:.2f} x")
+        return (not paying, text + ' (criterion: the finding fails if some reduced model has '
+                'an RMS error below 1 % at a fifth of the cost or less)')
     each('5. Conclusion: a reduced basis technique is not very promising for this problem.',
          promising)
     return findings
@@ -409,6 +414,19 @@ def markdown(rows, findings, cs, quick):
             lines.append(f"- {label}: {'holds' if holds else '**does not hold**'}: {numbers}")
         lines.append('')
     return '\n'.join(lines) + '\n'
+
+
+def read_rows(path):
+    """Return the rows of a ``part1.csv`` (numbers as floats), e.g. to redo ``part1.md``."""
+    numeric = ('rms_error_rel_peak', 't_error_10pct_s', 'full_peak_m', 'ms_per_step',
+               'cost_rel_full')
+    with open(path, newline='') as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for key in numeric:
+            r[key] = float(r[key])
+        r['size'] = int(r['size']) if r['size'] else ''
+    return rows
 
 
 def add_parser(study_subparsers):

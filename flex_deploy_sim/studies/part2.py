@@ -56,7 +56,7 @@ import numpy as np
 from flex_deploy_sim.scenario.loader import list_bundled, load_scenario
 from flex_deploy_sim.studies import closed_form
 from flex_deploy_sim.studies.batch import csv_header, run_batch
-from flex_deploy_sim.studies.common import study_command
+from flex_deploy_sim.studies.common import save_small_png, study_command
 
 T_DEPLOY = 100.0
 """End of deployment [s] (CASES.md: Td = 100 s)."""
@@ -536,12 +536,9 @@ def _figure(path, key, runs):
 
     Saved at 100 dpi with a 64-colour palette (14 to 45 kB).
     """
-    import io
-
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from PIL import Image
     title, cases = FIGURES[key]
     n = len(cases)
     cols = 2 if n > 1 else 1
@@ -573,11 +570,8 @@ def _figure(path, key, runs):
     fig.legend(handles, labels, loc='lower center', ncol=2, fontsize=7, frameon=False)
     fig.suptitle(title.replace(' (', '\n('), fontsize=9)
     fig.tight_layout(rect=(0, 1.0 / fig.get_figheight(), 1, 1))
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=100, format='png')
+    save_small_png(fig, path)
     plt.close(fig)
-    buf.seek(0)
-    Image.open(buf).convert('RGB').quantize(64).save(path, optimize=True)
 
 
 KEY_COLUMNS = ('case', 'reading', 'psi_e_100', 'psi_r_100', 'psi_e_200', 'psi_r_200',

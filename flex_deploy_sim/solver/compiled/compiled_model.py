@@ -1,7 +1,7 @@
 """The model and settings of the compiled step, as one named tuple of arrays and scalars.
 
-``integrators.Stepper._compiled_model`` fills it from a ``Model`` and its solver settings;
-``_step_kernels`` reads it (numba supports named tuples in compiled code). Its own module so
+``path.build_compiled_model`` fills it from a ``Model`` and its solver settings;
+``step_kernels`` reads it (numba supports named tuples in compiled code). Its own module so
 that both can import it without importing each other.
 """
 

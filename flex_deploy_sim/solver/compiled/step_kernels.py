@@ -1085,7 +1085,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
     accelerations and the prescribed hub angle, rate and acceleration at the step's end
     (zeros when the hub turns freely), the load factors and the orbit's radial direction
     at the instant where the equations hold, and the extrapolated predictor's factor and
-    previous accelerations (``integrators.Stepper._try_compiled`` builds both).
+    previous accelerations (``compiled.path.CompiledPath.try_step`` builds both).
 
     ``kept`` is the (band, multipliers, pivots) factor kept from earlier steps: used when
     ``use_kept`` (``solver.tangent_reuse``), and overwritten by every fresh factorisation
