@@ -37,6 +37,7 @@ import numpy as np
 
 from flex_deploy_sim.errors import FlexDeployError
 from flex_deploy_sim.simulation import Simulation
+from flex_deploy_sim.studies.common import add_scenario_arguments
 
 
 def csv_header(n_hinges):
@@ -181,10 +182,8 @@ def add_parser(subparsers):
     p = subparsers.add_parser(
         'simulate', help='run a scenario without ROS and write a CSV time history',
         description='Run a scenario file or bundled scenario to its end.')
-    p.add_argument('scenario', help='scenario file path or bundled scenario name')
-    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                   help='override a scenario key by its dotted path, e.g. model=rigid or '
-                        'solver.dt=0.05 (repeatable)')
+    add_scenario_arguments(p, 'override a scenario key by its dotted path, e.g. model=rigid or '
+                              'solver.dt=0.05 (repeatable)')
     p.add_argument('--csv', metavar='FILE', help='write the time history to FILE')
     p.add_argument('--mcap', metavar='FILE',
                    help='also record the run to FILE (MCAP, the topics of sim_node); an '

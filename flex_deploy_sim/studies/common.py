@@ -43,3 +43,28 @@ def save_small_png(fig, path, dpi=100, colours=64):
     fig.savefig(buf, dpi=dpi, format='png')
     buf.seek(0)
     Image.open(buf).convert('RGB').quantize(colours).save(path, optimize=True)
+
+
+def add_scenario_arguments(parser, set_help='override a scenario key by its dotted path, '
+                           'e.g. model=rigid or bars[0].elements=8 (repeatable)'):
+    """Add the ``SCENARIO`` argument and the repeatable ``--set KEY=VALUE`` to ``parser``."""
+    parser.add_argument('scenario', help='scenario file path or bundled scenario name')
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                        help=set_help)
+
+
+def panel_grid(n, panel_size, margins):
+    """Return ``(plt, fig, axes)``: a headless (Agg) figure of ``n`` panels in two columns.
+
+    ``panel_size`` (width, height) [in] of one panel; ``margins`` (width, height) [in] added
+    to the figure for the legend and titles; ``axes`` is (rows, cols), never squeezed.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    cols = 2 if n > 1 else 1
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(panel_size[0] * cols + margins[0],
+                                                  panel_size[1] * rows + margins[1]),
+                             squeeze=False)
+    return plt, fig, axes

@@ -37,6 +37,7 @@ import sys
 from flex_deploy_sim.errors import FlexDeployError
 from flex_deploy_sim.fem.mode_kinds import all_modes, MOTION_KINDS
 from flex_deploy_sim.simulation import Simulation
+from flex_deploy_sim.studies.common import add_scenario_arguments
 
 CSV_HEADER = ('mode', 't', 'omega', 'frequency_hz', 'kind', 'share', 'rigid') + MOTION_KINDS
 """The CSV columns of ``--csv``."""
@@ -125,10 +126,7 @@ def add_parser(subparsers):
         'modes', help='print the lowest modes of a scenario with their kinds',
         description='Print the lowest natural frequencies and mode kinds (rigid ones '
                     'included) of a scenario at t = 0 or after simulating to --at.')
-    p.add_argument('scenario', help='scenario file path or bundled scenario name')
-    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                   help='override a scenario key by its dotted path, e.g. '
-                        'bars[0].elements=8 (repeatable)')
+    add_scenario_arguments(p)
     p.add_argument('--n', type=int, default=10, metavar='N',
                    help='number of modes to print, rigid ones included (default 10)')
     p.add_argument('--at', type=float, default=0.0, metavar='T',

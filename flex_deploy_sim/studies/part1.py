@@ -32,7 +32,7 @@ import numpy as np
 
 from flex_deploy_sim.errors import FlexDeployError
 from flex_deploy_sim.simulation import Simulation
-from flex_deploy_sim.studies.common import save_small_png, study_command
+from flex_deploy_sim.studies.common import panel_grid, save_small_png, study_command
 
 SCENARIO = 'part1_hub_beam'
 M0 = 1.0e6
@@ -213,14 +213,8 @@ def write_csv(path, r):
 
 def _figure(path, title, cases_, results, figure):
     """Draw one figure: a panel per case, the full model and that figure's bases."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
     n = len(cases_)
-    cols = 2 if n > 1 else 1
-    rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols + 3.6, 3.0 * rows + 0.6),
-                             squeeze=False)
+    plt, fig, axes = panel_grid(n, (5.2, 3.0), (3.6, 0.6))
     for ax, case in zip(axes.ravel(), cases_):
         full = results[case.key]['full']
         ax.plot(full.t, full.tip, 'k-', lw=2.0, label='full model')

@@ -56,7 +56,7 @@ import numpy as np
 from flex_deploy_sim.scenario.loader import list_bundled, load_scenario
 from flex_deploy_sim.studies import closed_form
 from flex_deploy_sim.studies.batch import csv_header, run_batch
-from flex_deploy_sim.studies.common import save_small_png, study_command
+from flex_deploy_sim.studies.common import panel_grid, save_small_png, study_command
 
 T_DEPLOY = 100.0
 """End of deployment [s] (CASES.md: Td = 100 s)."""
@@ -536,15 +536,9 @@ def _figure(path, key, runs):
 
     Saved at 100 dpi with a 64-colour palette (14 to 45 kB).
     """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
     title, cases = FIGURES[key]
     n = len(cases)
-    cols = 2 if n > 1 else 1
-    rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols + 0.8, 2.9 * rows + 1.4),
-                             squeeze=False)
+    plt, fig, axes = panel_grid(n, (4.4, 2.9), (0.8, 1.4))
     for ax, case in zip(axes.ravel(), cases):
         main, alt = READINGS[family(case)][:2]
         for rd, style, lw in ((main, '-', 1.6), (alt, '--', 1.0)):

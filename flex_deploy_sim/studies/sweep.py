@@ -57,6 +57,7 @@ from flex_deploy_sim import __version__
 from flex_deploy_sim.errors import FlexDeployError, ScenarioError
 from flex_deploy_sim.scenario.loader import _parse_yaml, _split_key, Hinge, load_scenario
 from flex_deploy_sim.studies.batch import csv_header, run_batch
+from flex_deploy_sim.studies.common import add_scenario_arguments
 
 EXIT_FAILED_RUNS = 3
 """Exit code of a sweep that finished with at least one failed run."""
@@ -624,12 +625,10 @@ def add_parser(subparsers):
         'sweep', help='run the product of values of scenario keys (locally or on Dask)',
         description='Run every combination of the --vary values of a scenario; write each '
                     "run's CSV and a summary table (CSV and Markdown).")
-    p.add_argument('scenario', help='scenario file path or bundled scenario name')
+    add_scenario_arguments(p, 'override a scenario key in every run (repeatable)')
     p.add_argument('--vary', action='append', default=[], metavar='KEY=V1,V2,...',
                    help='a dotted scenario key (as for simulate --set) and its values, '
                         'YAML, comma-separated (repeatable: the product is run)')
-    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                   help='override a scenario key in every run (repeatable)')
     p.add_argument('--out', metavar='DIR',
                    help='output directory (default sweep_<scenario>); a sweep started again '
                         'with the same DIR computes only the runs not yet done')
