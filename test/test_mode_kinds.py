@@ -13,6 +13,7 @@ import pytest
 from flex_deploy_sim.errors import ScenarioError
 from flex_deploy_sim.fem import dynamics as dyn
 from flex_deploy_sim.fem import mode_kinds as mk
+from flex_deploy_sim.fem.modes import compute_modes
 from flex_deploy_sim.reduced.bases import modal_basis
 from flex_deploy_sim.scenario.loader import load_scenario
 from flex_deploy_sim.simulation import Simulation
@@ -248,3 +249,38 @@ def test_basis_asking_too_many_modes_names_the_key(part1):
     with pytest.raises(ScenarioError) as err:
         modal_basis(sim.model, sim.state, (('wobble', 1),))
     assert 'reduced.modes.wobble' in str(err.value)
+
+
+def test_compute_modes_keeps_the_slender_beams_first_bending_modes(slender):
+    """Check that ``fem.modes.compute_modes`` (the node's modes) finds the same elastic modes.
+
+    The slender beam's first bending eigenvalue (0.044 rad^2/s^2) lies below the old
+    threshold ``RIGID_TOL trace(K)/trace(M)`` (0.46 here), which counted it as rigid and
+    dropped it; the rigid modes are now those the constraints admit (none: the hub is held),
+    and the first four frequencies equal ``all_modes``'s to the problem's round-off: the
+    eigenvalues span 11 decades (axial 1e5 rad/s against bending 0.2 rad/s), so the
+    lowest carries a relative error of about eps 1e11 = 1e-5 (LAPACK's subset solver and
+    the full one differ by 4e-5 in omega here); 2e-4 allows it, and a dropped mode would
+    be off by a factor 6.
+    """
+    sim, (omega, _, kinds) = slender
+    basis = compute_modes(sim.model, sim.state, sim.inputs, 4)
+    assert basis.n_rigid == 0
+    elastic = [w for w, k in zip(omega, kinds) if k.kind != 'rigid'][:4]
+    assert np.allclose(basis.frequencies, elastic, rtol=2e-4)
+
+
+def test_compute_modes_at_a_loaded_state_counts_the_rigid_modes():
+    """Count the 3 rigid modes of part1_hub_beam after 1 s, whatever the tangent there.
+
+    The hub's free rotations are rigid modes although the loaded state's tangent is not zero
+    on them (its lowest eigenvalues are then -1.64, -0.12 and 1.01 rad^2/s^2); the first
+    elastic frequencies equal ``all_modes``'s (1e-9).
+    """
+    sim = Simulation('part1_hub_beam')
+    sim.run(until=1.0)
+    basis = compute_modes(sim.model, sim.state, sim.inputs, 3)
+    omega, _, kinds = mk.all_modes(sim.model, sim.state, 8)
+    elastic = [w for w, k in zip(omega, kinds) if k.kind != 'rigid'][:3]
+    assert basis.n_rigid == 3
+    assert np.allclose(np.sort(basis.frequencies), np.sort(elastic), rtol=1e-9)

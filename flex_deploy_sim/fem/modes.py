@@ -5,8 +5,10 @@ the Newton iteration: the prescribed hinge angles and any fixed hub motion are n
 them), at the current configuration and zero velocity. ``K_T`` is the tangent of the internal
 forces (and of the gravity gradient in orbit), symmetrised; ``M`` the translational
 consistent mass plus the nodes' rotary inertia, both mapped through the clamp and hinge maps.
-Rigid modes are those with ``omega^2`` below ``1e-8`` times the mean stiffness-to-mass
-ratio ``trace(K) / trace(M)``.
+The rigid modes are those the constraints admit, built exactly (``mode_kinds.rigid_modes``);
+the elastic modes solve the eigenproblem on their M-orthogonal complement. ``RIGID_TOL``
+(``1e-8`` times the mean stiffness-to-mass ratio ``trace(K) / trace(M)``) is the level below
+which ``mode_kinds`` calls an eigenvalue zero.
 
 Modal amplitudes (FORMULATION.md, "Modes and modal derivatives"): the deformation ``dq`` of a
 state relative to the rigid configuration with the same hub pose and hinge angles (node
@@ -76,17 +78,27 @@ def compute_modes(model, state, inputs, n_modes):
         return ModalBasis(state.t, angles, np.zeros(0), np.zeros((n, 0)), 0, np.zeros((n, n)))
     K, M = linearise(model, state)
     lam_ref = np.trace(K) / max(np.trace(M), 1e-300)
-    n_want = min(n, n_modes + 6)
-    if n <= 600 or n_want >= n - 1:
-        lam, phi = sla.eigh(K, M, subset_by_index=[0, n_want - 1])
+    # The rigid modes the constraints admit, built exactly (``mode_kinds.rigid_modes``); the
+    # elastic ones solve eq. 3.3 on their M-orthogonal complement. (A threshold on the
+    # eigenvalue instead counted the first bending modes of a slender beam as rigid, and
+    # missed rigid modes at a loaded state, whose tangent is not zero on a rigid rotation.)
+    from flex_deploy_sim.fem.mode_kinds import rigid_modes
+    G = rigid_modes(model, state, M)
+    n_rigid = G.shape[1]
+    n_el = n - n_rigid
+    if n_el <= 0:
+        return ModalBasis(state.t, angles, np.zeros(0), np.zeros((n, 0)), n_rigid, M)
+    n_want = min(n_el, n_modes)
+    if n <= 600 or n_want >= n_el - 1:
+        Z = sla.null_space((M @ G).T) if n_rigid else np.eye(n)
+        Kz, Mz = Z.T @ K @ Z, Z.T @ M @ Z
+        lam_e, Y = sla.eigh(0.5 * (Kz + Kz.T), 0.5 * (Mz + Mz.T),
+                            subset_by_index=[0, n_want - 1])
+        phi_e = Z @ Y
     else:
-        lam, phi = spla.eigsh(K, k=n_want, M=M, sigma=-1e-6 * lam_ref, which='LM')
-        order = np.argsort(lam)
-        lam, phi = lam[order], phi[:, order]
-    rigid = lam < RIGID_TOL * lam_ref
-    n_rigid = int(np.count_nonzero(rigid))
-    lam_e = lam[~rigid][:n_modes]
-    phi_e = phi[:, ~rigid][:, :n_modes]
+        lam, phi = spla.eigsh(K, k=n_want + n_rigid, M=M, sigma=-1e-6 * lam_ref, which='LM')
+        order = np.argsort(lam)[n_rigid:]
+        lam_e, phi_e = lam[order], phi[:, order]
     # eigh normalises to phi^T M phi = I already; enforce it against round-off and fix signs.
     norms = np.sqrt(np.einsum('im,ij,jm->m', phi_e, M, phi_e))
     phi_e = phi_e / norms
