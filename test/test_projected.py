@@ -121,7 +121,8 @@ def test_inertial_frame_basis_cannot_follow_a_finite_rigid_rotation(basis, stiff
     A rigid mode computed at one configuration moves the nodes along straight lines; after
     the hub turns by psi that stretches the beam by about psi^2 / 2 of its length, and with
     stiff bars the axial force of that stretch, projected on the basis, stops the hub: it
-    reaches under a quarter of the full model's 0.061 rad (measured 0.002 to 0.009 rad).
+    reaches under a quarter of the full model's 0.061 rad (measured: 0.0004 to 0.008 rad
+    in magnitude at 2 s).
     Recomputing the basis every step does not cure it: the stretch of every step adds up.
     """
     _, hub_r, _, _ = _run(STIFF + ['reduced.method=projected'] + REPORT_BASES[basis], 2.0)
