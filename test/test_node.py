@@ -13,16 +13,15 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
-import time
 
 from mcap.reader import make_reader
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
+from ros_harness import RosEnv
 import yaml
 
 from flex_deploy_sim.errors import RecordingError
@@ -109,51 +108,28 @@ class Probe:
         return self.call(ros, self.reset_client, self.Trigger.Request())
 
 
-class Ros:
+class Ros(RosEnv):
     """A private context, an executor and helpers to make nodes and pump."""
 
     def __init__(self):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.nodes = []
+        super().__init__(DOMAIN_ID, TIMEOUT)
 
     def sim_node(self, overrides=SMALL, **params):
         params.setdefault('real_time_factor', FAST)
         params.setdefault('publish_period', DT)
         params['scenario_overrides'] = list(overrides)
-        node = SimNode(context=self.ctx, parameter_overrides=[
-            Parameter(name, value=value) for name, value in params.items()])
-        self.executor.add_node(node)
-        self.nodes.append(node)
-        return node
+        return self.add(SimNode(context=self.ctx, parameter_overrides=[
+            Parameter(name, value=value) for name, value in params.items()]))
 
     def probe(self):
         probe = Probe(self)
-        self.nodes.append(probe.node)
+        self.add(probe.node, spin=False)     # Probe adds itself to the executor
         return probe
-
-    def spin_until(self, condition, timeout=TIMEOUT):
-        deadline = time.monotonic() + timeout
-        while not condition():
-            assert time.monotonic() < deadline, 'condition not met before the deadline'
-            self.executor.spin_once(timeout_sec=0.05)
 
     def drain(self, cycles=50):
         """Give in-flight messages a chance to arrive (a fixed number of short spins)."""
         for _ in range(cycles):
             self.executor.spin_once(timeout_sec=0.01)
-
-    def destroy(self, node):
-        self.executor.remove_node(node)
-        node.destroy_node()
-        self.nodes.remove(node)
-
-    def close(self):
-        for node in list(self.nodes):
-            self.destroy(node)
-        self.executor.shutdown()
-        rclpy.shutdown(context=self.ctx)
 
 
 @pytest.fixture

@@ -13,15 +13,14 @@ skipped while it cannot be imported. A private context and domain per test, as i
 """
 
 import os
-import time
 
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
+from ros_harness import RosEnv
 
 from flex_deploy_sim.ros import messages
 from flex_deploy_sim.ros import outputs
@@ -74,32 +73,26 @@ def mode_calls(monkeypatch):
     return calls
 
 
-class Ros:
+class Ros(RosEnv):
     """A private context and executor; a probe node subscribed to the modal topics."""
 
     def __init__(self):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.nodes = []
+        super().__init__(DOMAIN_ID, TIMEOUT)
         self.probe = rclpy.create_node('reduced_probe', context=self.ctx)
-        self.nodes.append(self.probe)
         self.received = {key: [] for key in MODAL_KEYS}
         names = outputs.topic_names()
         for key in MODAL_KEYS:
             self.probe.create_subscription(
                 sim_node.message_class(outputs.topic_type(key)), names[key],
                 lambda msg, key=key: self.received[key].append(msg), QoSProfile(depth=1000))
-        self.executor.add_node(self.probe)
+        self.add(self.probe)
 
     def run(self, scenario, overrides, **params):
         """Start a ``SimNode``, pump until its duration and its last sample arrived."""
         params.setdefault('real_time_factor', FAST)
         params.update(scenario=scenario, scenario_overrides=list(overrides))
-        node = sim_node.SimNode(context=self.ctx, parameter_overrides=[
-            Parameter(name, value=value) for name, value in params.items()])
-        self.executor.add_node(node)
-        self.nodes.append(node)
+        node = self.add(sim_node.SimNode(context=self.ctx, parameter_overrides=[
+            Parameter(name, value=value) for name, value in params.items()]))
         self.spin_until(lambda: node.done)
         end = node.clock_ns()
         self.spin_until(lambda: self.received['odometry'] and messages.stamp_to_ns(
@@ -109,19 +102,6 @@ class Ros:
             and sum(messages.stamp_to_ns(m.header.stamp) == end
                     for m in self.received['diagnostics']) >= 2)
         return node
-
-    def spin_until(self, condition):
-        deadline = time.monotonic() + TIMEOUT
-        while not condition():
-            assert time.monotonic() < deadline, 'condition not met before the deadline'
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self):
-        for node in self.nodes:
-            self.executor.remove_node(node)
-            node.destroy_node()
-        self.executor.shutdown()
-        rclpy.shutdown(context=self.ctx)
 
 
 @pytest.fixture
