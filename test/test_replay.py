@@ -211,3 +211,38 @@ def test_main_reports_missing_and_unreadable_files(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         replay.main([str(bogus), '--rate', '0'])
     assert info.value.code == 2
+
+
+def _record_with_a_command_input(path):
+    """Record joint states, /clock and a simulator command input (hinge targets)."""
+    with McapRecorder(path) as rec:
+        rec.add_topic('/flex_deploy_sim/joint_states', 'sensor_msgs/msg/JointState',
+                      qos_dict(depth=10))
+        rec.add_topic('/sim_node/hinge_targets', 'sensor_msgs/msg/JointState',
+                      qos_dict(depth=10))
+        for i in range(3):
+            t_ns = T0_NS + i * SPACING_NS
+            data = serialize_message(_joint_state(i, t_ns))
+            rec.write('/flex_deploy_sim/joint_states', data, t_ns)
+            rec.write('/sim_node/hinge_targets', data, t_ns)
+
+
+def test_the_subscriber_wait_skips_the_command_inputs_and_takes_a_named_list(ros, tmp_path):
+    """--wait-subscribers waits on what a viewer reads, not on the inputs only a sim reads.
+
+    The listener subscribes to the joint states only: the default wait is met; a wait named
+    on the command input is not (it times out and says on which topic); an unknown name is
+    refused with the replayed topics.
+    """
+    path = tmp_path / 'run.mcap'
+    _record_with_a_command_input(path)
+    node, executor, _ = _nodes(ros)
+    replayer = replay.Replayer(node, str(path), wait_subscribers=1, wait_timeout=20.0)
+    assert replayer.wait_topics == ['/flex_deploy_sim/joint_states']
+    assert replay.is_command_input('/renamed_sim/hinge_targets')
+    assert replayer.wait_for_subscribers(executor)
+    named = replay.Replayer(node, str(path), wait_subscribers=1, wait_timeout=0.3,
+                            wait_topics=['/sim_node/hinge_targets'])
+    assert not named.wait_for_subscribers(executor)
+    with pytest.raises(RecordingError, match='/nowhere'):
+        replay.Replayer(node, str(path), wait_subscribers=1, wait_topics=['/nowhere'])

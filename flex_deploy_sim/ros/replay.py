@@ -1,7 +1,7 @@
 """The ``replay`` executable: republish a recorded run (MCAP) at its recorded timing.
 
 ``ros2 run flex_deploy_sim replay RUN.mcap [--rate R] [--loop] [--topics T ...] [--clock]
-[--delay S] [--wait-subscribers N] [--wait-timeout S]``
+[--delay S] [--wait-subscribers N] [--wait-topics T ...] [--wait-timeout S]``
 
 Every recorded channel (or those named by ``--topics``) gets a publisher of the recorded type
 with the recorded QoS (the channel's ``offered_qos_profiles``; depth 10, reliable, volatile if
@@ -12,8 +12,12 @@ message is scheduled against the start instant, so delays do not accumulate. Wit
 each message whose log time differs from the last one sent, unless the recording has a
 ``/clock`` topic of its own that is being replayed (then that is replayed as recorded).
 
-Before the first message the replay waits until every publisher has ``--wait-subscribers``
-subscribers (or ``--wait-timeout`` seconds have passed), then ``--delay`` seconds. At the end
+Before the first message the replay waits until each topic it waits on has
+``--wait-subscribers`` subscribers (or ``--wait-timeout`` seconds have passed), then
+``--delay`` seconds. It waits on the topics named by ``--wait-topics``; by default on every
+replayed topic except the simulator's command inputs (``~/hinge_targets``,
+``~/hinge_trajectory``, ``~/hinge_commands``, ``~/hub/wrench``: only a running simulator
+subscribes to those) and ``/clock``. At the end
 it prints the number of messages published per topic. A missing or unreadable file is an
 error (exit code 1); Ctrl-C ends the replay cleanly (exit code 0).
 """
@@ -25,6 +29,7 @@ import time
 
 from flex_deploy_sim.errors import FlexDeployError, RecordingError
 from flex_deploy_sim.recording import recorder
+from flex_deploy_sim.ros.outputs import COMMAND_TOPICS
 
 EXIT_OK = 0
 EXIT_ERROR = 1
@@ -81,10 +86,24 @@ def build_parser():
                         help='seconds to wait before the first message; default 0')
     parser.add_argument('--wait-subscribers', type=_non_negative_int, default=0, metavar='N',
                         help='wait until every publisher has N subscribers; default 0')
+    parser.add_argument('--wait-topics', nargs='+', metavar='TOPIC',
+                        help='the topics --wait-subscribers waits on (default: every replayed '
+                             'topic but the command inputs and /clock)')
     parser.add_argument('--wait-timeout', type=_non_negative_float, default=10.0,
                         metavar='S',
                         help='give up waiting for subscribers after S seconds; default 10')
     return parser
+
+
+def is_command_input(topic):
+    """Return True if ``topic`` is one of the simulator's command inputs (any node name)."""
+    suffixes = [name[1:] for name, _ in COMMAND_TOPICS.values()] + ['/hub/wrench']
+    return any(topic.endswith(suffix) for suffix in suffixes)
+
+
+def viewer_topics(topics):
+    """Return the topics of ``topics`` a viewer subscribes to: not inputs, not ``/clock``."""
+    return [t for t in topics if t != CLOCK_TOPIC and not is_command_input(t)]
 
 
 def message_class(msg_type):
@@ -155,7 +174,9 @@ class Replayer:
     :param clock: publish ``/clock`` from the log time (unless ``/clock`` is replayed).
     :param loop: repeat until :meth:`stop` is called.
     :param delay: seconds to wait after the subscriber wait, before the first message.
-    :param wait_subscribers: subscribers every publisher must have before the start.
+    :param wait_subscribers: subscribers each waited-on topic must have before the start.
+    :param wait_topics: the topics waited on (each must be replayed); default
+        :func:`viewer_topics` of the replayed ones.
     :param wait_timeout: seconds after which the subscriber wait gives up.
     :param keep_schedule: keep ``schedule`` (grows with every message; for tests).
     :raises RecordingError: the file cannot be read or has none of the requested topics.
@@ -167,7 +188,8 @@ class Replayer:
     """
 
     def __init__(self, node, path, rate=1.0, topics=None, clock=False, loop=False,
-                 delay=0.0, wait_subscribers=0, wait_timeout=10.0, keep_schedule=False):
+                 delay=0.0, wait_subscribers=0, wait_timeout=10.0, keep_schedule=False,
+                 wait_topics=None):
         if not rate > 0:
             raise FlexDeployError(f'rate must be > 0, got {rate}')
         self.node = node
@@ -204,6 +226,14 @@ class Replayer:
             from rosgraph_msgs.msg import Clock
             self.clock_publisher = node.create_publisher(Clock, CLOCK_TOPIC, 10)
         self.counts = {topic: 0 for topic in self.publishers}
+        if wait_topics is None:
+            self.wait_topics = viewer_topics(self.publishers)
+        else:
+            unknown = sorted(set(wait_topics) - set(self.publishers))
+            if unknown:
+                raise RecordingError(f'{path}: --wait-topics {unknown} are not replayed; '
+                                     f'replayed: {sorted(self.publishers)}')
+            self.wait_topics = list(wait_topics)
         if self.clock_publisher is not None:
             self.counts[CLOCK_TOPIC] = 0
         self.keep_schedule = bool(keep_schedule)
@@ -215,12 +245,9 @@ class Replayer:
         """Make :meth:`run` return before its next message."""
         self._stopped = True
 
-    def _all_publishers(self):
-        """Return every publisher of this replay, ``/clock`` included."""
-        pubs = list(self.publishers.values())
-        if self.clock_publisher is not None:
-            pubs.append(self.clock_publisher)
-        return pubs
+    def _waited_publishers(self):
+        """Return the publishers of the topics the subscriber wait is on."""
+        return [self.publishers[topic] for topic in self.wait_topics]
 
     def _wait_until(self, executor, deadline):
         """Wait until the steady-clock instant ``deadline``, spinning ``executor`` meanwhile."""
@@ -235,21 +262,22 @@ class Replayer:
                 time.sleep(timeout)
 
     def wait_for_subscribers(self, executor=None):
-        """Wait until every publisher has ``wait_subscribers`` subscribers, or the timeout.
+        """Wait until each waited-on topic has ``wait_subscribers`` subscribers, or the timeout.
 
-        Return True if they all have them.
+        Return True if they all have them (also when there is nothing to wait on).
         """
-        if self.wait_subscribers <= 0:
+        if self.wait_subscribers <= 0 or not self.wait_topics:
             return True
         deadline = time.monotonic() + self.wait_timeout
         while not self._stopped:
-            if all(p.get_subscription_count() >= self.wait_subscribers
-                   for p in self._all_publishers()):
+            short = [topic for topic, p in zip(self.wait_topics, self._waited_publishers())
+                     if p.get_subscription_count() < self.wait_subscribers]
+            if not short:
                 return True
             if time.monotonic() >= deadline:
                 self.node.get_logger().warning(
-                    f'starting without {self.wait_subscribers} subscriber(s) on every topic '
-                    f'after {self.wait_timeout} s')
+                    f'starting after {self.wait_timeout} s without {self.wait_subscribers} '
+                    f'subscriber(s) on {short}')
                 return False
             self._wait_until(executor, min(deadline, time.monotonic() + _POLL_S))
         return False
@@ -349,7 +377,7 @@ def main(argv=None):
         replayer = Replayer(node, args.mcap, rate=args.rate, topics=args.topics,
                             clock=args.clock, loop=args.loop, delay=args.delay,
                             wait_subscribers=args.wait_subscribers,
-                            wait_timeout=args.wait_timeout)
+                            wait_timeout=args.wait_timeout, wait_topics=args.wait_topics)
         replayer.run(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
