@@ -13,7 +13,7 @@ Run from the checkout: ``.venv/bin/python bench/bench_node.py [--steps N] [--dur
 3. The real-time factor the node reaches with ``real_time_factor: 0`` on the default
    scenario: sim time over wall time of a run of ``--duration`` sim seconds, with the
    default ``publish_period`` 0.1 s (a sample every step) without and with recording, and
-   with ``publish_period`` 0.5 s (config/sim_node.yaml) and recording.
+   with ``publish_period`` 0.5 s and recording.
 """
 
 import argparse

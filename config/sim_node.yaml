@@ -1,12 +1,15 @@
 # Parameters of the flex_deploy_sim simulation node (README, "ROS interface").
 # Use: ros2 run flex_deploy_sim sim_node --ros-args --params-file <this file>
-# Doubles must be written with a decimal point (0.0, not 0): ROS parameters are typed.
-sim_node:
+# Keyed /** so that it also applies to a renamed node (__node:=other_name).
+# Every value is the node's documented default (test/test_config_file.py keeps it so):
+# edit a copy. Doubles must be written with a decimal point (0.0, not 0): ROS parameters
+# are typed.
+/**:
   ros__parameters:
     scenario: case1_2bar_L1_iratio5   # file path or bundled name (read-only)
     scenario_overrides: []            # e.g. ['solver.dt=0.05', 'model=rigid'] (read-only)
-    real_time_factor: 0.0             # 1.0 = wall-clock pace, 0.0 = as fast as possible
-    publish_period: 0.5               # sim s between samples, whole solver steps, >= dt
+    real_time_factor: 1.0             # 1.0 = wall-clock pace, 0.0 = as fast as possible
+    publish_period: 0.1               # sim s between samples, whole solver steps, >= dt
     tick_period: 0.02                 # wall s between stepping timer ticks
     duration: 0.0                     # sim s, then exit; 0.0 = run until stopped
     auto_deploy: true                 # follow the scenario's hinge schedules from t = 0
