@@ -12,6 +12,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -26,19 +28,24 @@
   <exec_depend>python3-scipy</exec_depend>
   <!-- numba compiles the element kernels; without it the numpy versions run (slower). -->
   <exec_depend>python3-numba</exec_depend>
-  <!-- threadpoolctl caps BLAS at one thread for the small dense factorisations. -->
-  <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- figures of the study commands -->
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- The MCAP Python library (PyPI: mcap) has no system package. The rosdep key used here
-       follows the pip-key convention (python3-<name>-pip); python3-mcap-pip was requested in
-       ros/rosdistro#46833. Packages with pip keys cannot be released on the ROS buildfarm, so
-       this package is built from source; the venv path pins mcap in requirements.txt. -->
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <!-- The MCAP Python library (PyPI: mcap) has no rosdep key of its own. mcap-ros2-support
+       (a pip key in rosdep's python.yaml) requires it and brings it; the tests also read
+       recordings back with its ROS 2 decoder (mcap_ros2). A pip key cannot be released on
+       the ROS buildfarm, so this package is built from source. -->
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- Optional, no rosdep key (pip install threadpoolctl): caps BLAS at one thread for the
+       small dense factorisations; without it set OPENBLAS_NUM_THREADS=1 (README). -->
 
-  <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-flake8</test_depend>
+  <test_depend>python3-flake8-docstrings</test_depend>
+  <test_depend>python3-flake8-quotes</test_depend>
+  <test_depend>python3-flake8-import-order</test_depend>
+  <test_depend>python3-pep8-naming</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

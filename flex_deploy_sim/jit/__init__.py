@@ -12,14 +12,19 @@ digest of their sources (that module says why).
 0 leaves BLAS alone). The solver's dense factorisations are small (up to a few hundred
 unknowns), where threads only cost: on the project's 2-core machine an LU of 198 unknowns
 took 10.5 ms with OpenBLAS's two threads and 0.28 ms with one. The cap applies to the whole
-process (threadpoolctl); ``Simulation`` calls it once.
+process (threadpoolctl); ``Simulation`` calls it once. threadpoolctl is optional (it has no
+rosdep key): without it the cap is skipped, and ``OPENBLAS_NUM_THREADS=1`` in the environment
+does the same.
 """
 
 import importlib
 import importlib.util
 import os
 
-from threadpoolctl import threadpool_limits
+try:
+    from threadpoolctl import threadpool_limits
+except ImportError:  # optional (module docstring)
+    threadpool_limits = None
 
 enabled = (not os.environ.get('FLEX_DEPLOY_SIM_NO_JIT')
            and importlib.util.find_spec('numba') is not None)
@@ -52,4 +57,7 @@ def limit_blas_threads():
     if _BLAS_LIMIT:
         return
     n = int(os.environ.get('FLEX_DEPLOY_SIM_BLAS_THREADS', '1'))
-    _BLAS_LIMIT.append(threadpool_limits(limits=n, user_api='blas') if n > 0 else None)
+    if n > 0 and threadpool_limits is not None:
+        _BLAS_LIMIT.append(threadpool_limits(limits=n, user_api='blas'))
+    else:
+        _BLAS_LIMIT.append(None)
