@@ -22,6 +22,49 @@ from flex_deploy_sim.fem.rotations import cross, dexp_inv_so3, dexp_so3, exp_so3
 I3 = np.eye(3)
 
 
+#: The frames a hub wrench may be given in: the hub body B, inertial N, orbit frame O.
+WRENCH_FRAMES = ('B', 'N', 'O')
+
+
+@dataclass(frozen=True)
+class HubWrench:
+    """A force [N] and a torque [N m] on the hub, held until replaced (zero-order hold).
+
+    ``frame``: ``'B'`` (hub body: turns with the hub), ``'N'`` (inertial) or ``'O'`` (the orbit
+    frame, ``dcm_NO = Rz(n t)``: held constant in O). ``force``, ``torque``: 3 components
+    each, in that frame. The force acts at the hub's reference node (the hub centre).
+    """
+
+    frame: str
+    force: tuple
+    torque: tuple
+
+    def scales(self, t, mean_motion=0.0):
+        """Return the 12 factors of the hub's unit loads (``HUB_UNIT_LOADS``) at ``t`` [s].
+
+        Order: force in B (3), torque in B (3), force in N (3), torque in N (3).
+        """
+        out = np.zeros(12)
+        f = np.asarray(self.force, dtype=float)
+        m = np.asarray(self.torque, dtype=float)
+        if self.frame == 'B':
+            out[0:3], out[3:6] = f, m
+            return out
+        if self.frame == 'O':
+            c, s = np.cos(mean_motion * t), np.sin(mean_motion * t)
+            dcm_NO = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            f, m = dcm_NO @ f, dcm_NO @ m
+        out[6:9], out[9:12] = f, m
+        return out
+
+
+#: The hub's unit loads that a ``HubWrench`` scales: ``(frame, force, moment)`` each.
+HUB_UNIT_LOADS = tuple(
+    (frame, tuple(np.eye(3)[c] if kind == 'force' else np.zeros(3)),
+     tuple(np.eye(3)[c] if kind == 'torque' else np.zeros(3)))
+    for frame in ('B', 'N') for kind in ('force', 'torque') for c in range(3))
+
+
 @dataclass(frozen=True)
 class Inputs:
     """Time-dependent inputs of a step: what the schedules and commands prescribe.
@@ -29,10 +72,18 @@ class Inputs:
     Attributes:
         hinge_schedules: one object per hinge with ``evaluate(t) -> (angle, rate, accel)``.
         hub_schedule: the hub rotation schedule when the hub rotation is prescribed, else None.
+        hub_wrench: the commanded ``HubWrench`` on the hub (held), or None for none.
     """
 
     hinge_schedules: tuple
     hub_schedule: object = None
+    hub_wrench: object = None
+
+    def hub_wrench_scales(self, t, mean_motion=0.0):
+        """Return the 12 factors of ``HUB_UNIT_LOADS`` at ``t`` (zeros without a wrench)."""
+        if self.hub_wrench is None:
+            return np.zeros(12)
+        return self.hub_wrench.scales(t, mean_motion)
 
     def hinge_motion(self, t):
         """Hinge angles, rates and accelerations at ``t``, each shape (n_hinges,)."""
@@ -124,10 +175,12 @@ def scatter_nodes(model, fe):
     return model.element_scatter @ fe.reshape(-1, 3)
 
 
-def external_loads(model, t, x, R):
+def external_loads(model, t, x, R, inputs=None):
     """Return the applied forces and moments on every node at ``t`` (both (P, 3), N frame).
 
-    Includes the scenario's loads and, in orbit, the gravity gradient on every mass element
+    Includes the scenario's loads, the commanded hub wrench of ``inputs`` (``HubWrench``; its
+    B components turn with the hub's ``R[0]``) and, in orbit, the gravity gradient on every
+    mass element
     about the orbiting centre of mass (FORMULATION.md "Orbit and gravity gradient"):
     ``f = -n^2 M (x - 3 e_R (e_R . x))`` with the consistent mass, and on the rotary inertia
     ``m = 3 n^2 e_R x (J_N e_R)``, with the radial direction ``e_R(t)`` turning at ``n``.
@@ -149,6 +202,11 @@ def external_loads(model, t, x, R):
         f[p] += scale * (Rf @ load.force)
         mom[p] += scale * (Rf @ load.moment)
     orbit = model.scenario.orbit
+    wrench = getattr(inputs, 'hub_wrench', None)
+    if wrench is not None and model.has_hub:
+        k = inputs.hub_wrench_scales(t, orbit.mean_motion if orbit is not None else 0.0)
+        f[0] += R[0] @ k[0:3] + k[6:9]
+        mom[0] += R[0] @ k[3:6] + k[9:12]
     if orbit is not None and orbit.gravity_gradient:
         n = orbit.mean_motion
         e = radial_direction(orbit, t)

@@ -773,12 +773,17 @@ class FloatingStepper:
         self._kb, self._ks = self._inv[8], self._inv[9]
         self._elastic = not model.rigid and model.elements.size > 0
         self._loads = sc.loads
+        # The scenario's loads, then the hub's unit loads a commanded wrench scales.
+        loads = [(dyn._load_node(model, ld), ld.frame, ld.force, ld.moment) for ld in sc.loads]
+        loads += [(0,) + unit for unit in dyn.HUB_UNIT_LOADS]
         self._load_data = (
-            np.array([dyn._load_node(model, ld) for ld in sc.loads], dtype=np.int64),
-            np.array([_FRAME_CODES[ld.frame] for ld in sc.loads], dtype=np.int64),
-            np.array([ld.force for ld in sc.loads], dtype=float).reshape(-1, 3),
-            np.array([ld.moment for ld in sc.loads], dtype=float).reshape(-1, 3))
-        self._no_scales = np.zeros(0)
+            np.array([ld[0] for ld in loads], dtype=np.int64),
+            np.array([_FRAME_CODES[ld[1]] for ld in loads], dtype=np.int64),
+            np.array([ld[2] for ld in loads], dtype=float).reshape(-1, 3),
+            np.array([ld[3] for ld in loads], dtype=float).reshape(-1, 3))
+        self._no_scales = np.zeros(len(loads))
+        self._wrench = None
+        self._mean_motion = sc.orbit.mean_motion if sc.orbit is not None else 0.0
         self._x_hub = np.array(model.x0[0], dtype=float)
         self._axis = np.asarray(model.deploy_axis_B, dtype=float)
         I0 = np.linalg.inv(self._inv[7])
@@ -846,8 +851,9 @@ class FloatingStepper:
         """Advance ``state`` by ``dt`` [s]; return ``(new_state, StepReport)``.
 
         ``new_state`` is None when the step failed after ``max_step_cuts`` halvings.
-        ``inputs`` is accepted for the contract (no hinges here).
+        ``inputs``: only its commanded hub wrench acts here (no hinges).
         """
+        self._wrench = getattr(inputs, 'hub_wrench', None)
         s0 = self.from_state(state)
         new, it, hist, reason = self._try(s0, dt)
         if new is not None:
@@ -907,14 +913,26 @@ class FloatingStepper:
             return state.reduced
         return self._project(state)
 
+    def _with_wrench(self, scales, t):
+        """Return the load factors ``scales`` of the scenario's loads, then the wrench's."""
+        out = self._no_scales.copy()
+        out[:len(scales)] = scales
+        if self._wrench is not None:
+            out[len(self._loads):] = self._wrench.scales(t, self._mean_motion)
+        return out
+
     def _scales(self, t):
-        if not self._loads:
+        if not self._loads and self._wrench is None:
             return self._no_scales
-        return np.array([ld.time_function.evaluate(t)[0] for ld in self._loads])
+        return self._with_wrench([ld.time_function.evaluate(t)[0] for ld in self._loads], t)
 
     def _step_scales(self, t0, t1):
-        """Load factors of a step: the mean of the time functions at its ends (cached)."""
-        if not self._loads:
+        """Load factors of a step: the mean of the time functions at its ends (cached).
+
+        The commanded wrench is held over the step (its value at the step's middle: the
+        same as at both ends, except for a wrench held in the turning orbit frame).
+        """
+        if not self._loads and self._wrench is None:
             return self._no_scales
         cache = self._scale_cache
         if cache is not None and cache[0] == t0:
@@ -923,7 +941,7 @@ class FloatingStepper:
             s0 = [ld.time_function.evaluate(t0)[0] for ld in self._loads]
         s1 = [ld.time_function.evaluate(t1)[0] for ld in self._loads]
         self._scale_cache = (t1, s1)
-        return np.array([0.5 * (a + b) for a, b in zip(s0, s1)])
+        return self._with_wrench([0.5 * (a + b) for a, b in zip(s0, s1)], 0.5 * (t0 + t1))
 
     def _try(self, s0, dt):
         """One attempt of a step of ``dt``: ``(state or None, iterations, history, reason)``."""

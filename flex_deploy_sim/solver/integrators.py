@@ -193,7 +193,7 @@ class Stepper:
         if self.end_point:
             f_in, m_in = dyn.inertia_trapezoidal(model, R1, W1, a1, A1)
             f_int, m_int, _ = dyn.internal_forces(model, x1, R1)
-            f_ext, m_ext = dyn.external_loads(model, t1, x1, R1)
+            f_ext, m_ext = dyn.external_loads(model, t1, x1, R1, inputs)
             arm = arm1
             x_arm = x1
             strains1 = None
@@ -207,8 +207,9 @@ class Stepper:
             # The midpoint rotations matter to the applied loads only (frames B and S, the
             # rotary gravity gradient): skip them when there are none.
             sc = model.scenario
-            R_mid = dyn.mid_rotation(s0.R, R1) if (sc.loads or sc.orbit) else R1
-            f_ext, m_ext = dyn.external_loads(model, s0.t + 0.5 * dt, x_arm, R_mid)
+            R_mid = (dyn.mid_rotation(s0.R, R1)
+                     if (sc.loads or sc.orbit or inputs.hub_wrench is not None) else R1)
+            f_ext, m_ext = dyn.external_loads(model, s0.t + 0.5 * dt, x_arm, R_mid, inputs)
             arm0 = s0.x - s0.x[model.master]
             arm = 0.5 * (arm0 + arm1)
         r_x = f_in + f_int - f_ext

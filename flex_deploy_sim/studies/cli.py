@@ -9,7 +9,9 @@ Sub-commands:
   exists; it registers itself through ``batch.add_parser(subparsers)``.
 - ``modes SCENARIO``: the lowest modes and their kinds
   (:mod:`flex_deploy_sim.studies.modes_command`).
-- ``study part1``: the seed report's Part I study (:mod:`flex_deploy_sim.studies.part1`).
+- ``study part1``: the seed report's Part I study (:mod:`flex_deploy_sim.studies.part1`);
+  ``study part2`` its Part II studies; ``study hold`` the hub torque that holds the attitude
+  during a deployment (:mod:`flex_deploy_sim.studies.hold`).
 - ``plot RUN``: one figure of a run's CSV or MCAP (:mod:`flex_deploy_sim.studies.plot`).
 - ``sweep SCENARIO --vary KEY=V1,V2,...``: runs of the product of values, locally or on
   Dask (:mod:`flex_deploy_sim.studies.sweep`).
@@ -24,6 +26,7 @@ import importlib.util
 
 from flex_deploy_sim import __version__
 from flex_deploy_sim import resources
+from flex_deploy_sim.studies import hold
 from flex_deploy_sim.studies import modes_command
 from flex_deploy_sim.studies import part1
 from flex_deploy_sim.studies import part2
@@ -132,6 +135,7 @@ def build_parser():
     studies = study.add_subparsers(dest='study', metavar='STUDY')
     studies.required = True
     part1.add_parser(studies)
+    hold.add_parser(studies)
     part2.add_parser(studies)
     return parser
 

@@ -53,7 +53,11 @@ def build_compiled_model(stepper):
         hx = np.zeros(0)
         N, dN, G0, K0 = np.zeros((2, 3)), np.zeros((0, 2, 3)), np.zeros((0, 2, 3)), \
             np.zeros((0, 2, 3))
-    loads = sc.loads
+    # The scenario's loads, then (with a hub) the hub's unit loads that a commanded wrench
+    # scales (dyn.HUB_UNIT_LOADS): as (node, frame, force, moment).
+    loads = [(dyn._load_node(model, ld), ld.frame, ld.force, ld.moment) for ld in sc.loads]
+    if model.has_hub:
+        loads += [(0,) + unit for unit in dyn.HUB_UNIT_LOADS]
     orbit = sc.orbit
     hinges = model.hinges
 
@@ -74,10 +78,10 @@ def build_compiled_model(stepper):
         elastic=bool(not model.rigid and n_el > 0), has_loads=bool(loads),
         gg=bool(orbit is not None and orbit.gravity_gradient),
         mean_motion=float(orbit.mean_motion) if orbit is not None else 0.0,
-        load_node=np.array([dyn._load_node(model, ld) for ld in loads], dtype=np.int64),
-        load_frame=np.array([_FRAME_CODES[ld.frame] for ld in loads], dtype=np.int64),
-        load_force=np.array([ld.force for ld in loads], dtype=float).reshape(-1, 3),
-        load_moment=np.array([ld.moment for ld in loads], dtype=float).reshape(-1, 3),
+        load_node=np.array([ld[0] for ld in loads], dtype=np.int64),
+        load_frame=np.array([_FRAME_CODES[ld[1]] for ld in loads], dtype=np.int64),
+        load_force=np.array([ld[2] for ld in loads], dtype=float).reshape(-1, 3),
+        load_moment=np.array([ld[3] for ld in loads], dtype=float).reshape(-1, 3),
         L=float(stepper.L), total_mass=float(model.total_mass), floor=float(stepper.floor),
         residual_tol=float(st.residual_tol), increment_tol=float(st.increment_tol),
         increment_test=st.convergence == 'increment',
@@ -138,7 +142,9 @@ class CompiledPath:
         self.mc = build_compiled_model(stepper)
         self._mc_fields = tuple(self.mc)
         self._hist = np.zeros(self.mc.max_iterations + 2)
-        self._no_scales = np.zeros(0)
+        self._no_scales = np.zeros(self.mc.load_node.shape[0])
+        self._n_scenario_loads = len(stepper.model.scenario.loads)
+        self._mean_motion = self.mc.mean_motion
         self._no_strains = _no_strains(self.mc)
         self.reset()
 
@@ -171,9 +177,13 @@ class CompiledPath:
             hub_motion = np.array(inputs.hub_schedule.evaluate(t1), dtype=float)
         else:
             hub_motion = _ZERO3
-        if sc.loads:
-            scales = np.array([ld.time_function.evaluate(t_eval)[0] for ld in sc.loads],
-                              dtype=float)
+        if sc.loads or inputs.hub_wrench is not None:
+            scales = self._no_scales.copy()
+            for k, ld in enumerate(sc.loads):
+                scales[k] = ld.time_function.evaluate(t_eval)[0]
+            if inputs.hub_wrench is not None and model.has_hub:
+                scales[self._n_scenario_loads:] = inputs.hub_wrench_scales(
+                    t_eval, self._mean_motion)
         else:
             scales = self._no_scales
         e_R = dyn.radial_direction(sc.orbit, t_eval) if mc.gg else _ZERO3
