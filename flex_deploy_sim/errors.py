@@ -13,12 +13,15 @@ class ScenarioError(FlexDeployError, ValueError):
     """A scenario file or override is invalid.
 
     The message names the file, the dotted key path, the offending value and what is allowed,
-    for example ``case.yaml: bars[1].section.E must be > 0, got -3.0``.
+    for example ``case.yaml: bars[1].section.E must be > 0, got -3.0``. ``key`` is the key
+    path at fault; ``related``: other key paths the fault depends on (a step count on both
+    ``duration`` and ``solver.dt``); ``keys`` is all of them.
     """
 
-    def __init__(self, message, source=None, key=None):
+    def __init__(self, message, source=None, key=None, related=()):
         self.source = source
         self.key = key
+        self.keys = tuple(k for k in (key, *related) if k is not None)
         prefix = f'{source}: ' if source else ''
         super().__init__(prefix + message)
 
@@ -40,3 +43,56 @@ class CommandError(FlexDeployError, ValueError):
 
 class RecordingError(FlexDeployError, OSError):
     """A recording cannot be opened or written (unwritable path, full disk, bad file)."""
+
+
+SHORT_REPR_LIMIT = 200
+"""The longest value :func:`short_repr` prints in an error message [characters]."""
+
+
+def short_repr(value, limit=SHORT_REPR_LIMIT):
+    """Return ``repr(value)`` cut to at most ``limit`` characters (``...`` marks a cut).
+
+    Builds the text piece by piece and stops once ``limit`` is passed, so a huge value (a
+    YAML alias bomb expands to gigabytes; a recursive list never ends) costs O(limit) time
+    and memory. Lists, tuples and dicts are walked; any other value is ``repr``'d (a string
+    only up to ``limit`` characters of it first).
+    """
+    pieces = []
+    size = 0
+    for piece in _repr_pieces(value, limit):
+        pieces.append(piece)
+        size += len(piece)
+        if size > limit:
+            return ''.join(pieces)[:max(limit - 3, 0)] + '...'
+    return ''.join(pieces)
+
+
+def _repr_pieces(value, limit):
+    """Yield the pieces of ``repr(value)`` in order (lazily: the caller stops early)."""
+    if isinstance(value, (list, tuple)):
+        opening, closing = ('[', ']') if isinstance(value, list) else ('(', ')')
+        yield opening
+        for i, item in enumerate(value):
+            if i:
+                yield ', '
+            yield from _repr_pieces(item, limit)
+        if isinstance(value, tuple) and len(value) == 1:
+            yield ','
+        yield closing
+    elif isinstance(value, dict):
+        yield '{'
+        for i, (key, item) in enumerate(value.items()):
+            if i:
+                yield ', '
+            yield from _repr_pieces(key, limit)
+            yield ': '
+            yield from _repr_pieces(item, limit)
+        yield '}'
+    elif isinstance(value, str) and len(value) > limit:
+        yield repr(value[:limit + 1])
+    else:
+        try:
+            text = repr(value)
+        except ValueError:          # an int of more than sys.get_int_max_str_digits() digits
+            text = f'<{type(value).__name__} of {value.bit_length()} bits>'
+        yield text if len(text) <= limit + 1 else text[:limit + 1]

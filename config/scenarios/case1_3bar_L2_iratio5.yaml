@@ -17,7 +17,7 @@ hub:
   inertia: [2440418.628741421, 2440418.628741421, 2440418.628741421]
   translation: fixed           # CASES.md: the hub centre of mass is fixed in space
   position: [0.0, 0.0, 0.0]
-  initial_rate: [0.0, 0.0, 0.0]  # CASES.md: all momentum zero at t = 0
+  initial_rate: zero_momentum  # CASES.md: all momentum zero at t = 0
   rotation:
     mode: free                 # CASES.md: the hub rotates freely
     axis: [0.0, 0.0, 1.0]      # deployment axis (the hinge axes)

@@ -17,7 +17,7 @@ hub:
   inertia: [1626989.0577845224, 1626989.0577845224, 1626989.0577845224]
   translation: free            # CASES.md Case 2: the hub is free
   position: [0.0, 0.0, 0.0]
-  initial_rate: [0.0, 0.0, 0.0]  # CASES.md: all momentum zero at t = 0 (relative to LVLH)
+  initial_rate: zero_momentum  # CASES.md: all momentum zero at t = 0 (relative to LVLH)
   rotation:
     mode: free                 # CASES.md: the hub rotates freely
     axis: [0.0, 0.0, 1.0]      # deployment axis (the hinge axes)

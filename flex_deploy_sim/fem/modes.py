@@ -22,11 +22,18 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
+from flex_deploy_sim.errors import ScenarioError
 from flex_deploy_sim.fem import dynamics as dyn
 from flex_deploy_sim.fem.model import rigid_chain
 from flex_deploy_sim.fem.rotations import log_so3
+from flex_deploy_sim.scenario.loader import format_bytes, MEMORY_LIMIT
 
 RIGID_TOL = 1e-8
+
+DENSE_MATRICES = 5
+"""Dense (n_free, n_free) float arrays a modal analysis holds at its peak (``linearise``: the
+reduced K and M and their symmetrised copies; the eigensolver's work): measured 3.9 to 4.0
+times n_free^2 doubles above the run's own memory (2 bars of 50 to 200 elements)."""
 
 
 @dataclass(frozen=True)
@@ -50,12 +57,42 @@ class ModalBasis:
     mass: np.ndarray
 
 
+def modes_memory(n_free):
+    """Return the estimated peak memory [bytes] of a modal analysis of ``n_free`` unknowns."""
+    return DENSE_MATRICES * 8 * int(n_free) ** 2
+
+
+def check_modes_memory(model):
+    """Raise ScenarioError if a modal analysis of ``model`` would exceed ``MEMORY_LIMIT``.
+
+    The modal analysis (``linearise``, ``compute_modes``: the node's modal outputs, the MCAP
+    of ``simulate --mcap``, the ``modes`` command, the reduced bases) works on dense matrices
+    of the free dofs, so its memory grows with their square; the check runs before any is
+    allocated. The message names the largest bar's ``elements`` and the count that fits.
+    """
+    need = modes_memory(model.n_free)
+    if need <= MEMORY_LIMIT:
+        return
+    sc = model.scenario
+    counts = [bar.n_elements for bar in sc.bars]
+    k = int(np.argmax(counts))
+    fits = int(np.sqrt(MEMORY_LIMIT / (DENSE_MATRICES * 8)))
+    per_element = model.n_free / max(sum(counts), 1)
+    raise ScenarioError(
+        f'bars[{k}].elements is {counts[k]}: the modal analysis of this model ({model.n_free} '
+        f'unknowns, dense matrices) would need about {format_bytes(need)}; the memory limit is '
+        f'{format_bytes(MEMORY_LIMIT)} (about {fits} unknowns, {int(fits / per_element)} '
+        f'elements in all)', sc.source or None, f'bars[{k}].elements')
+
+
 def linearise(model, state):
     """Return the tangent stiffness and mass ``(K_T, M)`` on the free dofs, dense arrays.
 
     Rows and columns follow ``model.free_dofs`` (per master node: dx [m] then a spatial
-    rotation [rad]); ``K_T`` is symmetrised.
+    rotation [rad]); ``K_T`` is symmetrised. Raises ScenarioError (``check_modes_memory``)
+    when the dense matrices would not fit in ``MEMORY_LIMIT``.
     """
+    check_modes_memory(model)
     arm = state.x - state.x[model.master]
     T = dyn.map_matrix(model, arm)
     K = dyn.physical_tangent(model, state.x, state.R, 1.0, 0.0, t=state.t)

@@ -13,7 +13,11 @@ Entry points: :func:`load_scenario` (a file or a bundled scenario's name),
 :func:`scenario_from_dict` (a mapping in memory), :func:`list_bundled`, and
 :func:`apply_overrides` (dotted-key edits such as ``solver.dt=0.05`` or
 ``bars[0].elements=8``). Every problem raises :class:`~flex_deploy_sim.errors.ScenarioError`
-whose message names the file, the key path, the bad value and what is allowed.
+whose message names the file, the key path, the bad value (cut to 200 characters) and what is
+allowed. The limits (``MAX_*``, ``MEMORY_LIMIT``, ``RANGES``; config/README.md, "Limits")
+are checked here, before anything is built: the elements and the memory estimate of the
+model (``model_memory``), the step count, the YAML's expanded size, the physical ranges of
+the positive floats, and the hinge limits over the whole schedule.
 """
 
 import copy
@@ -21,15 +25,16 @@ from dataclasses import dataclass
 import math
 from pathlib import Path
 import re
+import sys
 from typing import Optional, Tuple
 
 import numpy as np
 import yaml
 
-from flex_deploy_sim.errors import ScenarioError
+from flex_deploy_sim.errors import ScenarioError, short_repr
 from flex_deploy_sim.scenario.schedules import (_describe, _Fields, check_float, check_vector,
                                                 Hold, join_path, make_schedule,
-                                                make_time_function)
+                                                make_time_function, Range, REQUIRED)
 
 MODELS = ('elastic', 'rigid')
 TRANSLATIONS = ('fixed', 'free')
@@ -55,6 +60,62 @@ FLOATING_NONLINEARITIES = ('cubic', 'quadratic', 'centrifugal', 'linear')
 
 NODES_PER_ELEMENT_ADDED = 2
 """Each 3-node element adds two nodes to a bar: a bar of n elements has 2 n + 1 nodes."""
+
+ZERO_MOMENTUM = 'zero_momentum'
+"""``hub.initial_rate: zero_momentum``: the hub rate that cancels the bars' momentum at t = 0
+(``solver.state.initial_state``); the default of a free hub rotation."""
+
+# ----------------------------------------------------------------------------------------------
+# Limits (config/README.md, "Limits"): what a scenario may ask for, so that a typo cannot ask
+# for a model that does not fit in memory, a run that never ends or numbers the arithmetic
+# cannot hold.
+# ----------------------------------------------------------------------------------------------
+
+MAX_ELEMENTS_PER_BAR = 10_000
+"""Largest ``bars[k].elements``."""
+MAX_ELEMENTS = 20_000
+"""Largest number of elements summed over all bars."""
+MEMORY_LIMIT = 2 * 1024 ** 3
+"""Largest estimated memory of the model and the solver (``model_memory``) [bytes], 2 GiB.
+The node's modal analysis (dense, ``fem.modes.modes_memory``) is held to the same limit."""
+MAX_STEPS = 100_000_000
+"""Largest step count ``duration / solver.dt`` of a run (1e8)."""
+MAX_YAML_VALUES = 100_000
+"""Largest number of values (scalars, lists and mappings) a scenario file or an override
+expands to, every alias counted as often as it is used (the bundled files: 100 to 230)."""
+MAX_FILE_BYTES = 16 * 1024 ** 2
+"""Largest scenario file [bytes], 16 MiB."""
+
+RANGES = {
+    'length': Range(1e-6, 1e6, 'm'),
+    'modulus': Range(1e-3, 1e16, 'Pa'),
+    'shear_factor': Range(1e-3, 1e3),
+    'area': Range(1e-12, 1e6, 'm^2'),
+    'second_moment': Range(1e-24, 1e12, 'm^4'),
+    'density': Range(1e-6, 1e6, 'kg/m^3'),
+    'mass_per_length': Range(1e-12, 1e9, 'kg/m'),
+    'rotary_inertia_per_length': Range(1e-30, 1e15, 'kg m'),
+    'hub_mass': Range(1e-6, 1e15, 'kg'),
+    'hub_inertia': Range(1e-12, 1e18, 'kg m^2'),
+    'dt': Range(1e-12, 1e6, 's'),
+    'altitude': Range(1.0, 1e12, 'm'),
+    'earth_radius': Range(1.0, 1e12, 'm'),
+    'mu': Range(1.0, 1e25, 'm^3/s^2'),
+}
+"""The physical range of each positive float key (config/README.md, "Limits"): far enough from
+zero, denormal and overflowing numbers that every product the model forms is a normal float."""
+
+# Memory estimate (``model_memory``), per node and per element [bytes], calibrated against the
+# peak memory of a run (2 bars of 50 to 800 elements: 18 kB per element measured, 25 kB
+# estimated). Model: positions, rotations, inertias, slave maps (per node); the elements'
+# reference data and mass triplets. Solver: the element tangents' triplets (18 x 18 values,
+# twice: tangent and mass) and the reduced tangent's band LU, 6 dofs a node times 3 kl + 1
+# values, kl = 17 (an element couples 3 nodes' dofs).
+_BYTES_PER_NODE_MODEL = 48 * 8
+_BYTES_PER_ELEMENT_MODEL = 400 * 8
+_BYTES_PER_ELEMENT_SOLVER = 2 * 18 * 18 * 24
+_BAND_HALF_WIDTH = 17
+_BYTES_PER_NODE_SOLVER = 6 * (3 * _BAND_HALF_WIDTH + 1) * 8
 
 _TOP_KEYS = ('name', 'description', 'model', 'duration', 'output', 'hub', 'bars', 'loads',
              'orbit', 'solver', 'reduced')
@@ -246,7 +307,10 @@ class Hub:
     ``mass`` [kg]; ``inertia_B`` (3, 3) [kg m^2] about its centre, in B; ``translation_fixed``;
     ``position_N`` (3,) [m]; ``initial_rate_B`` (3,) [rad/s] (see config/README.md for the
     frame it is relative to in orbit); ``rotation_mode`` 'free' or 'prescribed';
-    ``rotation_axis_B`` unit vector (3,); ``rotation_schedule`` (None unless prescribed).
+    ``rotation_axis_B`` unit vector (3,); ``rotation_schedule`` (None unless prescribed);
+    ``zero_momentum``: the initial rate is the one that cancels the bars' angular momentum at
+    t = 0 (``hub.initial_rate: zero_momentum``, computed by ``solver.state.initial_state``;
+    ``initial_rate_B`` is then zero and unused).
     """
 
     mass: float
@@ -257,6 +321,7 @@ class Hub:
     rotation_mode: str
     rotation_axis_B: np.ndarray
     rotation_schedule: object
+    zero_momentum: bool = False
 
     def to_dict(self):
         """Return the scenario mapping (the inertia as a full 3 x 3 list)."""
@@ -264,7 +329,8 @@ class Hub:
         return {'mass': self.mass, 'inertia': self.inertia_B.tolist(),
                 'translation': 'fixed' if self.translation_fixed else 'free',
                 'position': self.position_N.tolist(),
-                'initial_rate': self.initial_rate_B.tolist(),
+                'initial_rate': (ZERO_MOMENTUM if self.zero_momentum
+                                 else self.initial_rate_B.tolist()),
                 'rotation': {'mode': self.rotation_mode, 'axis': self.rotation_axis_B.tolist(),
                              'schedule': None if schedule is None else schedule.to_dict()}}
 
@@ -513,6 +579,10 @@ def _inertia(value, path, source):
         raise ScenarioError(f'{path} must be symmetric positive definite, got '
                             f'{matrix.tolist()} (eigenvalues {eigenvalues.tolist()})',
                             source, path)
+    limits = RANGES['hub_inertia']
+    if eigenvalues[0] < limits.low or eigenvalues[-1] > limits.high:
+        raise ScenarioError(f'{path} must have its principal moments (eigenvalues) in '
+                            f'{limits.text()}, got {eigenvalues.tolist()}', source, path)
     return _frozen(matrix)
 
 
@@ -531,7 +601,7 @@ def _hub(data, source):
         raise ScenarioError(f'{r.path("schedule")} is only allowed with '
                             f'hub.rotation.mode: prescribed, got mode {mode!r}',
                             source, r.path('schedule'))
-    initial_rate = f.vector('initial_rate', _frozen(_ZERO3))
+    initial_rate, zero_momentum = _initial_rate(f, mode)
     if schedule is not None:
         implied = axis * schedule.evaluate(0.0)[1]
         if not np.allclose(initial_rate, implied, rtol=1e-12, atol=1e-12):
@@ -539,23 +609,51 @@ def _hub(data, source):
                 f'{f.path("initial_rate")} must equal axis * schedule rate at t = 0 '
                 f'({implied.tolist()}) when the rotation is prescribed, got '
                 f'{initial_rate.tolist()}', source, f.path('initial_rate'))
-    return Hub(mass=f.float('mass', gt=0.0),
+    return Hub(mass=f.float('mass', gt=0.0, within=RANGES['hub_mass']),
                inertia_B=_inertia(f.raw('inertia'), f.path('inertia'), source),
                translation_fixed=f.enum('translation', TRANSLATIONS, 'fixed') == 'fixed',
                position_N=f.vector('position', _frozen(_ZERO3)),
                initial_rate_B=initial_rate, rotation_mode=mode, rotation_axis_B=axis,
-               rotation_schedule=schedule)
+               rotation_schedule=schedule, zero_momentum=zero_momentum)
+
+
+def _initial_rate(f, mode):
+    """Return ``(initial_rate_B, zero_momentum)`` of the hub fields ``f`` (rotation ``mode``).
+
+    ``initial_rate``: a vector [rad/s], or ``zero_momentum`` (free rotation only). Absent: zero
+    momentum for a free rotation (CASES.md: all momentum zero at t = 0), zero for a prescribed
+    one (which must then start at rest).
+    """
+    path = f.path('initial_rate')
+    value = f.raw('initial_rate', None)
+    if value is None:
+        return _frozen(_ZERO3), mode == 'free'
+    if isinstance(value, str):
+        if value != ZERO_MOMENTUM:
+            raise ScenarioError(f'{path} must be {ZERO_MOMENTUM} or a list of 3 numbers '
+                                f'[rad/s], got {short_repr(value)}', f.source, path)
+        if mode != 'free':
+            raise ScenarioError(f'{path}: {ZERO_MOMENTUM} is only for hub.rotation.mode: free '
+                                f'(a prescribed rotation sets the rate itself), got mode '
+                                f'{mode!r}', f.source, path)
+        return _frozen(_ZERO3), True
+    return f.vector('initial_rate'), False
 
 
 def _section(data, where, source):
     """Return the Section of a ``bars[k].section`` mapping."""
     f = _Fields(data, where, source, _SECTION_KEYS)
-    E, G = f.float('E', gt=0.0), f.float('G', gt=0.0)
-    shear_factor = f.float('shear_factor', 5.0 / 6.0, gt=0.0)
-    A, Iy, Iz = f.float('A', gt=0.0), f.float('Iy', gt=0.0), f.float('Iz', gt=0.0)
-    J = f.float('J', Iy + Iz, gt=0.0)
-    density = f.float('density', None, gt=0.0)
-    mass_per_length = f.float('mass_per_length', None, gt=0.0)
+
+    def positive(key, kind, default=REQUIRED):
+        return f.float(key, default, gt=0.0, within=RANGES[kind])
+
+    E, G = positive('E', 'modulus'), positive('G', 'modulus')
+    shear_factor = positive('shear_factor', 'shear_factor', 5.0 / 6.0)
+    A = positive('A', 'area')
+    Iy, Iz = positive('Iy', 'second_moment'), positive('Iz', 'second_moment')
+    J = positive('J', 'second_moment', Iy + Iz)
+    density = positive('density', 'density', None)
+    mass_per_length = positive('mass_per_length', 'mass_per_length', None)
     if density is None and mass_per_length is None:
         raise ScenarioError(f'{where} needs density [kg/m^3] and/or mass_per_length [kg/m]; '
                             f'neither is given', source, f.path('density'))
@@ -565,12 +663,13 @@ def _section(data, where, source):
     if f.has('rotary_inertia_per_length'):
         value = f.raw('rotary_inertia_per_length')
         path = f.path('rotary_inertia_per_length')
+        limits = RANGES['rotary_inertia_per_length']
         if isinstance(value, (list, tuple, np.ndarray)):
             rho_I = check_vector(value, path, source)
             for i, x in enumerate(rho_I):
-                check_float(x, join_path(path, i), source, gt=0.0)
+                check_float(x, join_path(path, i), source, gt=0.0, within=limits)
         else:
-            s = check_float(value, path, source, gt=0.0)
+            s = check_float(value, path, source, gt=0.0, within=limits)
             rho_I = np.array([2.0 * s, s, s])
     return Section(E=E, G=G, shear_factor=shear_factor, A=A, Iy=Iy, Iz=Iz, J=J, rho_A=rho_A,
                    rho_I=_frozen(rho_I))
@@ -628,9 +727,94 @@ def _connection(data, k, where, source, has_hub, duration):
         if low < limits[0] or high > limits[1]:
             raise ScenarioError(f'{spath} reaches [{low!r}, {high!r}] rad within the run '
                                 f'(0 to {duration!r} s), outside limits {limits.tolist()}',
-                                source, spath)
+                                source, spath, related=(f.path('limits'),))
+        # The node runs on past the duration: the schedule must keep to the limits forever.
+        low, high = schedule.value_range(0.0, math.inf)
+        if low < limits[0] or high > limits[1]:
+            raise ScenarioError(f"{spath} reaches [{low!r}, {high!r}] rad after the run's "
+                                f'duration ({duration!r} s; {_after_end(schedule)}), outside '
+                                f'limits {limits.tolist()}: a hinge schedule must stay within '
+                                f'its limits for all t >= 0 (the node runs past the duration)',
+                                source, spath, related=(f.path('limits'),))
     return Hinge(axis=axis, offset=f.float('offset', math.pi), initial_angle=initial,
                  limits=limits, schedule=schedule)
+
+
+def _after_end(schedule):
+    """Return what ``schedule`` does after its motion, for the hinge-limit message."""
+    d = schedule.to_dict()
+    if d['type'] == 'spinup':
+        return f'it turns on at omega_s = {d["omega_s"]!r} rad/s for ever after t = ' \
+               f'{d["start"] + d["T"]!r} s'
+    if d['type'] in ('cycloidal', 'printed'):
+        return f'it holds {d["to"]!r} rad after t = {d["start"] + d["duration"]!r} s'
+    return 'it holds its value'
+
+
+def model_memory(n_elements, has_hub):
+    """Return the estimated memory [bytes] of the model and solver of these bars.
+
+    ``n_elements``: elements of each bar (a sequence of int); ``has_hub``: one more node.
+    The counts: ``P = hub + sum(2 n + 1)`` nodes, ``sum(n)`` elements (see the constants
+    ``_BYTES_PER_*``; measured: a run's peak memory above the interpreter's grows by 18 kB
+    an element, the estimate by 25 kB).
+    """
+    n_el = sum(int(n) for n in n_elements)
+    nodes = int(has_hub) + sum(NODES_PER_ELEMENT_ADDED * int(n) + 1 for n in n_elements)
+    return (nodes * (_BYTES_PER_NODE_MODEL + _BYTES_PER_NODE_SOLVER)
+            + n_el * (_BYTES_PER_ELEMENT_MODEL + _BYTES_PER_ELEMENT_SOLVER))
+
+
+def format_bytes(n):
+    """Return ``n`` bytes as a short text: ``512 B``, ``1.5 MiB``, ``2.0 GiB``, ``4.2e+03 TiB``."""
+    n = float(n)
+    for unit in ('B', 'KiB', 'MiB', 'GiB'):
+        if n < 1024.0:
+            return f'{n:.0f} {unit}' if unit == 'B' else f'{n:.1f} {unit}'
+        n /= 1024.0
+    return f'{n:.3g} TiB'
+
+
+def _check_size(items, source, has_hub):
+    """Refuse bars whose model would exceed the element limits or ``MEMORY_LIMIT``.
+
+    ``items``: the raw ``bars`` entries; each ``elements`` is read as an int >= 1 first.
+    Runs before any bar is built, so nothing is allocated for a model that does not fit.
+    """
+    counts = []
+    for k, item in enumerate(items):
+        f = _Fields(item, f'bars[{k}]', source, _BAR_KEYS)
+        counts.append(f.int('elements', 4, ge=1))
+    need = model_memory(counts, has_hub)
+    cost = (f'the model and its solver would need about {format_bytes(need)}; the memory '
+            f'limit is {format_bytes(MEMORY_LIMIT)}')
+    for k, n in enumerate(counts):
+        if n > MAX_ELEMENTS_PER_BAR:
+            raise ScenarioError(f'bars[{k}].elements must be <= {MAX_ELEMENTS_PER_BAR} (the '
+                                f'limit per bar), got {n} ({cost})', source,
+                                f'bars[{k}].elements')
+    total = sum(counts)
+    if total > MAX_ELEMENTS:
+        k = int(np.argmax(counts))
+        raise ScenarioError(f'the bars have {total} elements in all, more than the limit of '
+                            f'{MAX_ELEMENTS} ({cost}); bars[{k}].elements is {counts[k]}',
+                            source, f'bars[{k}].elements')
+    if need > MEMORY_LIMIT:
+        k = int(np.argmax(counts))
+        raise ScenarioError(f'the bars ({total} elements) are too large: {cost}; '
+                            f'bars[{k}].elements is {counts[k]}', source,
+                            f'bars[{k}].elements')
+
+
+def _check_steps(duration, dt, source):
+    """Refuse a run of more than ``MAX_STEPS`` steps (``duration / dt``)."""
+    steps = duration / dt
+    if steps > MAX_STEPS:
+        count = f'{steps:.3g}' if math.isfinite(steps) else 'more than 1e308'
+        raise ScenarioError(f'duration / solver.dt = {duration!r} s / {dt!r} s = {count} '
+                            f'steps, more than the limit of {MAX_STEPS:.0e} steps per run; use '
+                            f'a larger solver.dt or a shorter duration', source, 'duration',
+                            related=('solver.dt',))
 
 
 def _bars(data, source, has_hub, duration):
@@ -638,16 +822,21 @@ def _bars(data, source, has_hub, duration):
     if not isinstance(data, list) or not data:
         raise ScenarioError(f'bars must be a non-empty list, got {_describe(data)}', source,
                             'bars')
+    if len(data) > MAX_ELEMENTS:
+        raise ScenarioError(f'bars has {len(data)} entries, more than the limit of '
+                            f'{MAX_ELEMENTS} elements in all', source, 'bars')
+    _check_size(data, source, has_hub)
     bars, names = [], {}
     for k, item in enumerate(data):
         where = f'bars[{k}]'
         f = _Fields(item, where, source, _BAR_KEYS)
         name = f.str('name', f'bar{k + 1}')
         if name in names:
-            raise ScenarioError(f'{f.path("name")} must be unique, got {name!r} (also '
-                                f'bars[{names[name]}].name)', source, f.path('name'))
+            raise ScenarioError(f'{f.path("name")} must be unique, got {short_repr(name)} '
+                                f'(also bars[{names[name]}].name)', source, f.path('name'))
         names[name] = k
-        bars.append(Bar(name=name, length=f.float('length', gt=0.0),
+        bars.append(Bar(name=name, length=f.float('length', gt=0.0,
+                                                  within=RANGES['length']),
                         n_elements=f.int('elements', 4, ge=1),
                         section=_section(f.raw('section'), f.path('section'), source),
                         connection=_connection(f.raw('connection', None), k,
@@ -670,7 +859,7 @@ def _load(data, i, source, bars, has_hub):
         for key in ('bar', 'node'):
             if f.has(key):
                 raise ScenarioError(f'{f.path(key)} is only allowed with target: node, got '
-                                    f'{f.raw(key)!r}', source, f.path(key))
+                                    f'{short_repr(f.raw(key))}', source, f.path(key))
         if frame == 'S':
             raise ScenarioError(f"{f.path('frame')} must be N or B for a hub load, got 'S'",
                                 source, f.path('frame'))
@@ -680,7 +869,7 @@ def _load(data, i, source, bars, has_hub):
         if isinstance(bar_value, str):
             if bar_value not in names:
                 raise ScenarioError(f'{f.path("bar")} must name a bar ({", ".join(names)}), '
-                                    f'got {bar_value!r}', source, f.path('bar'))
+                                    f'got {short_repr(bar_value)}', source, f.path('bar'))
             bar_index = names.index(bar_value)
         else:
             bar_index = f.int('bar', ge=0)
@@ -719,8 +908,10 @@ def _orbit(data, source):
                             f.path('initial_direction'))
     else:
         angle = f.float('initial_direction')
-    return Orbit(altitude=f.float('altitude', gt=0.0), mu=f.float('mu', 3.986004418e14, gt=0.0),
-                 earth_radius=f.float('earth_radius', 6371000.0, gt=0.0),
+    return Orbit(altitude=f.float('altitude', gt=0.0, within=RANGES['altitude']),
+                 mu=f.float('mu', 3.986004418e14, gt=0.0, within=RANGES['mu']),
+                 earth_radius=f.float('earth_radius', 6371000.0, gt=0.0,
+                                      within=RANGES['earth_radius']),
                  initial_direction_angle=angle,
                  initial_rate=f.enum('initial_rate', INITIAL_RATES, 'lvlh'),
                  gravity_gradient=f.bool('gravity_gradient', True))
@@ -730,7 +921,8 @@ def _solver(data, source):
     """Return the SolverSettings of the ``solver`` mapping."""
     f = _Fields(data, 'solver', source, _SOLVER_KEYS)
     return SolverSettings(
-        scheme=f.enum('scheme', SCHEMES, 'midpoint'), dt=f.float('dt', 0.1, gt=0.0),
+        scheme=f.enum('scheme', SCHEMES, 'midpoint'),
+        dt=f.float('dt', 0.1, gt=0.0, within=RANGES['dt']),
         convergence=f.enum('convergence', CONVERGENCE_TESTS, 'residual'),
         residual_tol=f.float('residual_tol', 1e-8, gt=0.0),
         increment_tol=f.float('increment_tol', 0.01, gt=0.0),
@@ -824,13 +1016,15 @@ def _validate(data, source, default_name):
     loads = f.raw('loads', [])
     if not isinstance(loads, list):
         raise ScenarioError(f'loads must be a list, got {_describe(loads)}', source, 'loads')
+    solver = _solver(f.raw('solver', {}), source)
+    _check_steps(duration, solver.dt, source)
     return Scenario(
         name=f.str('name', default_name), description=f.str('description', ''),
         model=f.enum('model', MODELS, 'elastic'), duration=duration,
         decimation=output.int('decimation', 1, ge=1), hub=hub, bars=bars,
         loads=tuple(_load(item, i, source, bars, hub is not None)
                     for i, item in enumerate(loads)),
-        orbit=_orbit(f.raw('orbit', None), source), solver=_solver(f.raw('solver', {}), source),
+        orbit=_orbit(f.raw('orbit', None), source), solver=solver,
         reduced=_reduced(f.raw('reduced', None), source), source=source or '')
 
 
@@ -839,21 +1033,45 @@ def _validate(data, source, default_name):
 # ----------------------------------------------------------------------------------------------
 
 class _Loader(yaml.SafeLoader):
-    """Safe YAML loader that reads ``1e10`` as a float (YAML 1.2) and rejects duplicate keys."""
+    """Safe YAML loader that reads ``1e10`` as a float (YAML 1.2) and rejects duplicate keys.
+
+    It also rejects a list or a mapping used as a mapping key, and an integer too long for
+    Python's int-from-text conversion, each with its line.
+    """
 
     def construct_mapping(self, node, deep=False):
-        """Construct a mapping, raising on a key that appears twice."""
+        """Construct a mapping, raising on a key that appears twice or cannot be a key."""
         seen = set()
         for key_node, _ in node.value:
             if key_node.tag == 'tag:yaml.org,2002:merge':
                 continue
+            if not isinstance(key_node, yaml.ScalarNode):
+                kind = 'list' if isinstance(key_node, yaml.SequenceNode) else 'mapping'
+                raise yaml.constructor.ConstructorError(
+                    'while constructing a mapping', node.start_mark,
+                    f'found a {kind} used as a mapping key; keys must be names',
+                    key_node.start_mark)
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 raise yaml.constructor.ConstructorError(
                     'while constructing a mapping', node.start_mark,
-                    f'found duplicate key {key!r}', key_node.start_mark)
+                    f'found duplicate key {short_repr(key)}', key_node.start_mark)
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
+
+    def construct_yaml_int(self, node):
+        """Construct an int; one of more digits than Python converts is an error."""
+        try:
+            return super().construct_yaml_int(node)
+        except ValueError as err:
+            digits = sum(c.isdigit() for c in node.value)
+            raise yaml.constructor.ConstructorError(
+                None, None, f'the integer {short_repr(node.value, 40)} has {digits} digits, '
+                f'too many to read (at most {sys.get_int_max_str_digits()})',
+                node.start_mark) from err
+
+
+_Loader.add_constructor('tag:yaml.org,2002:int', _Loader.construct_yaml_int)
 
 
 _Loader.add_implicit_resolver(
@@ -863,14 +1081,76 @@ _Loader.add_implicit_resolver(
 
 
 def _parse_yaml(text, source):
-    """Return the YAML document ``text``; wrap syntax errors with the line and column."""
+    """Return the YAML document ``text``; wrap syntax errors with the line and column.
+
+    The document is composed first and its expanded size counted (``_expanded_size``): more
+    than ``MAX_YAML_VALUES`` values, or an alias inside its own anchor, is refused before
+    anything is built from it.
+    """
+    loader = _Loader(text)
     try:
-        return yaml.load(text, Loader=_Loader)
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _expanded_size(node, source)
+        return loader.construct_document(node)
     except yaml.YAMLError as err:
         mark = getattr(err, 'problem_mark', None)
         where = f'line {mark.line + 1}, column {mark.column + 1}: ' if mark else ''
         problem = getattr(err, 'problem', None) or str(err)
         raise ScenarioError(f'YAML syntax error at {where}{problem}', source) from err
+    except RecursionError as err:
+        raise ScenarioError('the YAML is nested too deeply to read (lists or mappings inside '
+                            'one another hundreds of levels deep)', source) from err
+    finally:
+        loader.dispose()
+
+
+def _expanded_size(root, source):
+    """Return the number of values of the composed YAML ``root`` with every alias expanded.
+
+    Counted over the node graph (an alias is the anchored node itself, shared), each node
+    once: linear in the file's size however far the aliases expand. Raises ScenarioError for
+    more than ``MAX_YAML_VALUES`` values (an "alias bomb": nested anchors that expand to
+    gigabytes) and for an alias used inside its own anchor (a recursive value).
+    """
+    sizes = {}
+    started = set()
+    stack = [(root, False)]
+    while stack:
+        node, finished = stack.pop()
+        key = id(node)
+        children = _yaml_children(node)
+        if finished:
+            started.discard(key)
+            size = 1 + sum(sizes[id(c)] for c in children)
+            if size > MAX_YAML_VALUES:
+                line = node.start_mark.line + 1
+                raise ScenarioError(f'the YAML value at line {line} expands to more than '
+                                    f'{MAX_YAML_VALUES} values (the limit of a scenario file), '
+                                    f'through aliases (*name) of anchors (&name): refused',
+                                    source)
+            sizes[key] = size
+            continue
+        if key in sizes:
+            continue
+        if key in started:
+            line = node.start_mark.line + 1
+            raise ScenarioError(f'the YAML value at line {line} contains an alias of itself '
+                                f'(a recursive anchor): refused', source)
+        started.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in children if id(c) not in sizes)
+    return sizes[id(root)]
+
+
+def _yaml_children(node):
+    """Return the child nodes of a composed YAML node (keys and values of a mapping)."""
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
 
 
 _PATH_PART = re.compile(r'^([A-Za-z_][A-Za-z0-9_]*)?((?:\[-?[0-9]+\])*)$')
@@ -988,6 +1268,14 @@ def _resolve(source):
     bundled = _bundled()
     if isinstance(source, str) and source in bundled:
         return bundled[source]
+    if path.is_dir():
+        inside = sorted(p.name for p in path.glob('*.yaml'))
+        listing = (f'; its .yaml files: {", ".join(inside[:10])}'
+                   f'{", ..." if len(inside) > 10 else ""}' if inside else
+                   '; it holds no .yaml file')
+        raise ScenarioError(f'{str(source)!r} is a directory, not a scenario file (give a '
+                            f'.yaml file in it, or a bundled scenario name){listing}',
+                            key=str(source))
     raise ScenarioError(f'no scenario file {str(source)!r} and no bundled scenario of that '
                         f'name; bundled: {", ".join(sorted(bundled)) or "none"}',
                         key=str(source))
@@ -1005,15 +1293,17 @@ def scenario_from_dict(data, source=None, overrides=None):
     try:
         return _validate(data, source, default_name)
     except ScenarioError as err:
-        culprit = next((k for k, tokens, _ in parsed if err.key is not None
-                        and _mentions(err.key, _path_of(tokens))), None)
+        keys = getattr(err, 'keys', (err.key,))
+        culprit = next((k for k, tokens, _ in parsed
+                        if any(key is not None and _mentions(key, _path_of(tokens))
+                               for key in keys)), None)
         if culprit is None:
             raise
         message = str(err)
         if err.source and message.startswith(f'{err.source}: '):
             message = message[len(f'{err.source}: '):]
         raise ScenarioError(f'{message} (set by override {culprit})', err.source,
-                            err.key) from err
+                            err.key, keys[1:]) from err
 
 
 def _mentions(error_key, override_path):
@@ -1034,6 +1324,10 @@ def load_scenario(source, overrides=None):
     path = _resolve(source)
     name = str(path)
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(f'the scenario file is {format_bytes(size)}, more than the '
+                                f'limit of {format_bytes(MAX_FILE_BYTES)}', name)
         text = path.read_text(encoding='utf-8')
     except (OSError, UnicodeDecodeError) as err:
         raise ScenarioError(f'cannot read the scenario file: {err}', name) from err

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from flex_deploy_sim.errors import ScenarioError
+from flex_deploy_sim.errors import ScenarioError, short_repr
 
 _TWO_PI = 2.0 * math.pi
 
@@ -40,8 +40,14 @@ REQUIRED = object()
 # ----------------------------------------------------------------------------------------------
 
 def _describe(value):
-    """Return ``repr(value)`` and its type name, for error messages."""
-    return f'{value!r} ({type(value).__name__})'
+    """Return ``repr(value)`` (cut to 200 characters, ``short_repr``) and its type name."""
+    return f'{short_repr(value)} ({type(value).__name__})'
+
+
+def _key_text(key, limit=80):
+    """Return a mapping key as it appears in a key path: ``str(key)``, cut to ``limit``."""
+    text = key if isinstance(key, str) else short_repr(key, limit)
+    return text if len(text) <= limit else text[:limit - 3] + '...'
 
 
 def join_path(where, key):
@@ -51,10 +57,12 @@ def join_path(where, key):
     return f'{where}.{key}' if where else str(key)
 
 
-def check_float(value, path, source, gt=None, ge=None, le=None):
+def check_float(value, path, source, gt=None, ge=None, le=None, within=None):
     """Return ``value`` as a finite float, or raise ScenarioError naming ``path``.
 
-    ``gt`` / ``ge``: optional strict / non-strict lower bound; ``le``: an upper bound.
+    ``gt`` / ``ge``: optional strict / non-strict lower bound; ``le``: an upper bound;
+    ``within``: an optional ``Range`` (checked after the other bounds), the physical range
+    that keeps the model's arithmetic away from zero, denormal and overflowing numbers.
     """
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ScenarioError(f'{path} must be a number, got {_describe(value)}', source, path)
@@ -67,7 +75,29 @@ def check_float(value, path, source, gt=None, ge=None, le=None):
         raise ScenarioError(f'{path} must be >= {ge:g}, got {number!r}', source, path)
     if le is not None and not number <= le:
         raise ScenarioError(f'{path} must be <= {le:g}, got {number!r}', source, path)
+    if within is not None:
+        within.check(number, path, source)
     return number
+
+
+@dataclass(frozen=True)
+class Range:
+    """A closed range ``[low, high]`` of a float key, in ``unit`` (for the message)."""
+
+    low: float
+    high: float
+    unit: str = ''
+
+    def text(self):
+        """Return the range as the messages and config/README.md write it."""
+        unit = f' {self.unit}' if self.unit else ''
+        return f'[{self.low:g}, {self.high:g}]{unit}'
+
+    def check(self, number, path, source):
+        """Raise ScenarioError naming ``path`` unless ``low <= number <= high``."""
+        if not self.low <= number <= self.high:
+            raise ScenarioError(f'{path} must be in {self.text()}, got {number!r}', source,
+                                path)
 
 
 def check_vector(value, path, source, n=3):
@@ -78,7 +108,8 @@ def check_vector(value, path, source, n=3):
         raise ScenarioError(f'{path} must be a list of {n} numbers, got {_describe(value)}',
                             source, path)
     if len(value) != n:
-        raise ScenarioError(f'{path} must have {n} components, got {len(value)}: {value!r}',
+        raise ScenarioError(f'{path} must have {n} components, got {len(value)}: '
+                            f'{short_repr(value)}',
                             source, path)
     vec = np.array([check_float(x, join_path(path, i), source) for i, x in enumerate(value)])
     vec.setflags(write=False)
@@ -100,7 +131,7 @@ class _Fields:
                 source, where)
         for key in data:
             if key not in allowed:
-                path = join_path(where, str(key))
+                path = join_path(where, _key_text(key))
                 raise ScenarioError(
                     f'{path} is not a known key; allowed keys'
                     f'{" in " + where if where else ""}: {", ".join(allowed)}', source, path)
@@ -127,15 +158,16 @@ class _Fields:
             return default
         return value
 
-    def float(self, key, default=REQUIRED, gt=None, ge=None, le=None):
+    def float(self, key, default=REQUIRED, gt=None, ge=None, le=None, within=None):
         """Return the value as a finite number, bounded as in :func:`check_float`."""
         value = self.raw(key, default)
         if value is default and default is not REQUIRED:
             return default
-        return check_float(value, self.path(key), self.source, gt=gt, ge=ge, le=le)
+        return check_float(value, self.path(key), self.source, gt=gt, ge=ge, le=le,
+                           within=within)
 
-    def int(self, key, default=REQUIRED, ge=None):
-        """Return an int, optionally ``>= ge``."""
+    def int(self, key, default=REQUIRED, ge=None, le=None):
+        """Return an int, optionally ``>= ge`` and ``<= le``."""
         value = self.raw(key, default)
         if value is default and default is not REQUIRED:
             return default
@@ -144,7 +176,11 @@ class _Fields:
             raise ScenarioError(f'{path} must be an integer, got {_describe(value)}',
                                 self.source, path)
         if ge is not None and value < ge:
-            raise ScenarioError(f'{path} must be >= {ge}, got {value!r}', self.source, path)
+            raise ScenarioError(f'{path} must be >= {ge}, got {short_repr(value)}',
+                                self.source, path)
+        if le is not None and value > le:
+            raise ScenarioError(f'{path} must be <= {le}, got {short_repr(value)}',
+                                self.source, path)
         return int(value)
 
     def bool(self, key, default=REQUIRED):
@@ -168,7 +204,7 @@ class _Fields:
         value = self.raw(key, default)
         if not isinstance(value, str) or value not in choices:
             raise ScenarioError(f'{self.path(key)} must be one of {", ".join(choices)}; got '
-                                f'{value!r}', self.source, self.path(key))
+                                f'{short_repr(value)}', self.source, self.path(key))
         return value
 
     def vector(self, key, default=REQUIRED, n=3):
@@ -330,8 +366,16 @@ class SpinUp:
         return value, rate, accel
 
     def value_range(self, t0, t1):
-        """Return (min, max) of the value on ``[t0, t1]`` [rad] (the profile is monotonic)."""
-        a, b = self.evaluate(t0)[0], self.evaluate(t1)[0]
+        """Return (min, max) of the value on ``[t0, t1]`` [rad] (the profile is monotonic).
+
+        ``t1`` may be ``inf``: the value then grows without bound (``+-inf``) unless
+        ``omega_s`` is 0.
+        """
+        a = self.evaluate(t0)[0]
+        if math.isinf(t1):
+            b = 0.0 if self.omega_s == 0.0 else math.copysign(math.inf, self.omega_s)
+        else:
+            b = self.evaluate(t1)[0]
         return min(a, b), max(a, b)
 
     def to_dict(self):
@@ -459,6 +503,11 @@ def _typed(d, where, source, keys_by_type):
     return kind, _Fields(d, where, source, keys_by_type[kind])
 
 
+SCHEDULE_TIME_RANGE = Range(1e-6, 1e12, 's')
+"""The range of a schedule's ``duration`` and a spin-up's ``T`` (a shorter motion divides the
+travel by a denormal square: config/README.md, "Limits")."""
+
+
 def make_schedule(d, where, source):
     """Build a schedule from the validated scenario mapping ``d`` at key path ``where``.
 
@@ -470,11 +519,12 @@ def make_schedule(d, where, source):
     kind, f = _typed(d, where, source, _SCHEDULE_KEYS)
     if kind in ('cycloidal', 'printed'):
         cls = Cycloidal if kind == 'cycloidal' else PrintedReport
-        return cls(start=f.float('start', 0.0), duration=f.float('duration', gt=0.0),
+        return cls(start=f.float('start', 0.0),
+                   duration=f.float('duration', gt=0.0, within=SCHEDULE_TIME_RANGE),
                    from_=f.float('from', 0.0), to=f.float('to'))
     if kind == 'hold':
         return Hold(value=f.float('value'))
-    return SpinUp(omega_s=f.float('omega_s'), T=f.float('T', gt=0.0),
+    return SpinUp(omega_s=f.float('omega_s'), T=f.float('T', gt=0.0, within=SCHEDULE_TIME_RANGE),
                   start=f.float('start', 0.0))
 
 

@@ -7,10 +7,12 @@ read-only, ``_freeze``), so a failed Newton step is thrown away with no rollback
 """
 
 from dataclasses import dataclass, fields
+from types import SimpleNamespace
 
 import numpy as np
 
 from flex_deploy_sim.fem import dynamics as dyn
+from flex_deploy_sim.fem.observables import momenta
 from flex_deploy_sim.solver.linear import lu_solver
 
 
@@ -96,38 +98,18 @@ class StepReport:
     reason: str = ''
 
 
-def _freeze(*arrays):
-    """Make the given ndarrays read-only (other values are skipped)."""
-    for a in arrays:
-        if isinstance(a, np.ndarray):
-            a.setflags(write=False)
+def _initial_kinematics(model, maps, R, omega_N, dd, Wc):
+    """Return ``physical_kinematics`` of the initial pose turning at ``omega_N`` (3,) [rad/s].
 
-
-def initial_state(model, inputs, t0=0.0):
-    """Return the state at ``t0``: the scenario's initial pose, rates and consistent accelerations.
-
-    Velocities: the base (hub, or the free bar's root) turns at the hub's ``initial_rate``
-    (plus the orbit rate ``n`` about the orbit normal when ``orbit.initial_rate: lvlh``, or the
-    prescribed hub rate); the bars follow it rigidly with the hinge rates of the schedules.
-    In orbit the system's centre of mass is put at the origin of N at rest. Accelerations
-    solve the equations of motion at ``t0`` (linear in the accelerations).
+    The base (hub, or the free bar's root) turns at ``omega_N`` (in N) and the bars follow it
+    rigidly, plus the hinge motion's node velocities ``dd`` (P, 3) [m/s, in the base frame]
+    and material rates ``Wc`` (P, 3) [rad/s] (``rigid_chain``); accelerations zero. In orbit
+    the system's centre of mass is moved to the origin of N, at rest. Linear in
+    ``omega_N``. Returns ``(x, R, v, W, a, A, arm)`` as ``physical_kinematics`` does.
     """
     sc = model.scenario
     P = model.n_nodes
     x = model.x0.copy()
-    R = model.R0.copy()
-    th, th_d, th_dd = inputs.hinge_motion(t0)
-    _, dd, _, _, Wc, _ = dyn.rigid_chain(model, th, th_d, th_dd)
-    omega_N = np.zeros(3)
-    if model.has_hub:
-        hub = sc.hub
-        if model.hub_rotation_prescribed:
-            R[0], W0, _ = dyn.hub_prescribed(model, inputs, t0)
-            omega_N = R[0] @ W0
-        else:
-            omega_N = R[0] @ np.asarray(hub.initial_rate_B, dtype=float)
-    if sc.orbit is not None and sc.orbit.initial_rate == 'lvlh':
-        omega_N = omega_N + np.array([0.0, 0.0, sc.orbit.mean_motion])
     base = 0
     x_base = x[base]
     R_base = R[0] if model.has_hub else np.eye(3)
@@ -145,8 +127,77 @@ def initial_state(model, inputs, t0=0.0):
         v[0] = 0.0
     a = np.zeros((P, 3))
     A = np.zeros((P, 3))
+    return dyn.physical_kinematics(model, maps, x, R.copy(), v, W, a, A)
+
+
+def zero_momentum_rate(model, kinematics):
+    """Return the hub's initial rate (3,) [rad/s, in B] that cancels the bars' momentum.
+
+    ``kinematics(omega_N)``: the initial ``(x, R, v, W, ...)`` with the hub turning at
+    ``omega_N`` (3,) [rad/s, in N] (``_initial_kinematics``; without the orbit rate: the
+    momentum is the one relative to the frame ``orbit.initial_rate`` selects, which turns
+    rigidly with the structure). The angular momentum ``H`` is measured as the momentum
+    observable measures it (``fem.observables.momenta``: about the hub centre when its
+    translation is fixed, else about the system's centre of mass, node masses and rotary
+    inertias). ``H`` is affine in ``omega_N``: ``H = H_0 + I_sys omega_N``, ``H_0`` the
+    hinges' share; ``I_sys`` (3, 3), the whole structure's inertia turning rigidly, is built
+    column by column, and ``omega_N = -I_sys^-1 H_0``. Exactly zero when ``H_0`` is (hinges
+    at rest at t = 0, as the cycloidal schedule starts), so such runs are unchanged.
+    """
+    def momentum(omega_N):
+        x, R, v, W = kinematics(omega_N)[:4]
+        return momenta(model, SimpleNamespace(x=x, R=R, v=v, W=W))[1]
+
+    h0 = momentum(np.zeros(3))
+    if not np.any(h0):
+        return np.zeros(3)
+    inertia = np.column_stack([momentum(e) - h0 for e in np.eye(3)])
+    omega_N = np.linalg.solve(inertia, -h0)
+    return model.R0[0].T @ omega_N
+
+
+def _freeze(*arrays):
+    """Make the given ndarrays read-only (other values are skipped)."""
+    for a in arrays:
+        if isinstance(a, np.ndarray):
+            a.setflags(write=False)
+
+
+def initial_state(model, inputs, t0=0.0):
+    """Return the state at ``t0``: the scenario's initial pose, rates and consistent accelerations.
+
+    Velocities: the base (hub, or the free bar's root) turns at the hub's ``initial_rate``
+    (plus the orbit rate ``n`` about the orbit normal when ``orbit.initial_rate: lvlh``, or the
+    prescribed hub rate); the bars follow it rigidly with the hinge rates of the schedules.
+    With ``hub.initial_rate: zero_momentum`` the hub rate is the one that cancels the
+    angular momentum of the bars' motion (``zero_momentum_rate``). In orbit the system's
+    centre of mass is put at the origin of N at rest. Accelerations solve the equations of
+    motion at ``t0`` (linear in the accelerations).
+    """
+    sc = model.scenario
+    P = model.n_nodes
+    R = model.R0.copy()
+    th, th_d, th_dd = inputs.hinge_motion(t0)
+    _, dd, _, _, Wc, _ = dyn.rigid_chain(model, th, th_d, th_dd)
     maps = dyn.slave_maps(model, inputs, t0)
-    x, R, v, W, a, A, arm = dyn.physical_kinematics(model, maps, x, R, v, W, a, A)
+
+    def kinematics(omega_N):
+        return _initial_kinematics(model, maps, R, omega_N, dd, Wc)
+
+    omega_N = np.zeros(3)
+    if model.has_hub:
+        hub = sc.hub
+        if model.hub_rotation_prescribed:
+            R[0], W0, _ = dyn.hub_prescribed(model, inputs, t0)
+            omega_N = R[0] @ W0
+        else:
+            rate_B = np.asarray(hub.initial_rate_B, dtype=float)
+            if getattr(hub, 'zero_momentum', False):
+                rate_B = zero_momentum_rate(model, kinematics)
+            omega_N = R[0] @ rate_B
+    if sc.orbit is not None and sc.orbit.initial_rate == 'lvlh':
+        omega_N = omega_N + np.array([0.0, 0.0, sc.orbit.mean_motion])
+    x, R, v, W, a, A, arm = kinematics(omega_N)
     if model.hub_rotation_prescribed:
         _, _, A0 = dyn.hub_prescribed(model, inputs, t0)
         A[0] = A0
