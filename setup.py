@@ -41,6 +41,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_node = flex_deploy_sim.ros.sim_node:main',
+            'attitude_hold = flex_deploy_sim.ros.attitude_hold:main',
             'replay = flex_deploy_sim.ros.replay:main',
         ],
     },

@@ -17,9 +17,15 @@
     hub_frame_id: hub                 # hub body frame B (read-only)
     record_path: ''                   # MCAP file or bag folder; '' = no recording (read-only)
     record_overwrite: false           # replace an existing recording, else refuse (read-only)
+    record_flush_period: 1.0          # wall s between chunk ends: a crash loses <= this (read-only)
+    # exit_on_failure: true           # default: true when duration > 0 at start, else false
     replay_commands: ''               # MCAP whose commands are re-applied (read-only)
     modal:
       n_modes: 4                      # elastic modes published, 1..50 (read-only)
       recompute_angle: 0.05           # rad of hinge motion before the modes are recomputed
     default_max_rate: 0.05            # rad/s, rate limit of a hinge target without one
     max_accel: 0.01                   # rad/s^2, acceleration limit of hinge moves
+    diagnostics_period: 1.0           # wall s between diagnostic statuses; 0.0 = every sample
+    wrench_timeout: 0.0               # sim s a ~/hub/wrench is held; 0.0 = until the next one
+    wrench_lockstep: false            # wait for a ~/hub/wrench answering each sample
+    lockstep_timeout: 1.0             # wall s the lockstep waits before stepping on (WARN)

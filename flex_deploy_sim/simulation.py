@@ -5,7 +5,9 @@ The batch command, the ROS node and the recorder all drive the physics through
 the same code path.
 """
 
-from flex_deploy_sim.errors import ConvergenceError
+import math
+
+from flex_deploy_sim.errors import ConvergenceError, ScenarioError
 from flex_deploy_sim.fem.dynamics import Inputs
 from flex_deploy_sim.fem.model import build_model
 from flex_deploy_sim.fem.observables import observe
@@ -44,6 +46,11 @@ class Simulation:
         state: the current ``State``; it is only ever replaced by a converged step.
         inputs: the current ``Inputs`` (hinge schedules); commands replace them.
         last_report: the ``StepReport`` of the last step (None before the first).
+
+    Time is kept as a whole number of steps: after ``n_steps`` steps since ``reset`` the
+    state's time is exactly ``t0 + n_steps * dt`` (``time_at``), never a running sum of
+    ``dt`` (which falls short by round-off and used to take one step too many), and the run
+    ends after ``steps_for(duration)`` steps.
     """
 
     def __init__(self, scenario, overrides=None):
@@ -87,9 +94,45 @@ class Simulation:
         return self.state.t
 
     @property
+    def n_steps(self):
+        """Solver steps taken since the last ``reset`` (int)."""
+        return self._n_steps
+
+    @property
+    def t0(self):
+        """The time of the initial state [s] (that of ``reset``)."""
+        return self._t0
+
+    def steps_for(self, duration):
+        """Return the number of steps (int >= 0) that cover ``duration`` [s] from ``t0``.
+
+        ``round(duration / dt)`` when ``duration`` is a whole number of steps to round-off
+        (a relative 1e-9), else the next whole number of steps (the run ends at the first
+        step at or after ``duration``, as before). ``duration <= 0`` gives 0.
+
+        Raises:
+            ScenarioError: ``duration / dt`` overflows (not a finite number of steps).
+        """
+        duration = float(duration)
+        if not duration > 0.0:
+            return 0
+        ratio = duration / self.dt
+        if not math.isfinite(ratio):
+            raise ScenarioError(f'a duration of {duration!r} s is not a finite number of '
+                                f'steps of solver.dt = {self.dt!r} s', key='duration')
+        n = round(ratio)
+        if abs(ratio - n) <= 1e-9 * max(1.0, ratio):
+            return int(n)
+        return int(math.ceil(ratio))
+
+    def time_at(self, n):
+        """Return the time [s] after ``n`` steps from the initial state: ``t0 + n dt``."""
+        return self._t0 + n * self.dt
+
+    @property
     def finished(self):
-        """True once the scenario's duration is reached."""
-        return self.state.t >= self.scenario.duration - 1e-9 * self.dt
+        """True once the scenario's duration is reached (``n_steps >= steps_for(duration)``)."""
+        return self._n_steps >= self.steps_for(self.scenario.duration)
 
     def reset(self):
         """Return to the scenario's initial state and schedules."""
@@ -98,6 +141,8 @@ class Simulation:
         # A reduced integrator may carry its own coordinates in its states.
         start = getattr(self.stepper, 'initial_state', None)
         self.state = start(self.inputs) if start else initial_state(self.model, self.inputs)
+        self._t0 = float(self.state.t)
+        self._n_steps = 0
         self.last_report = None
 
     def set_inputs(self, inputs):
@@ -119,7 +164,14 @@ class Simulation:
                 f'step from t = {report.t:.6g} s with dt = {report.dt:.6g} s did not converge '
                 f'after {report.step_cuts} step cuts ({report.iterations} Newton iterations; '
                 f'{report.reason}; last residual history {list(last)})', report)
+        n = self._n_steps + 1
+        t = self.time_at(n)
+        if new.t != t:
+            # The stepper adds dt to the previous time: equal to t0 + n dt up to an ulp or
+            # so per step; the integer count keeps it exact over any number of steps.
+            new = _at_time(new, t)
         self.state = new
+        self._n_steps = n
 
     def step(self):
         """Advance one solver step like ``advance`` and return the new ``Observation``."""
@@ -131,23 +183,39 @@ class Simulation:
         return observe(self.model, self.inputs, self.state, self.last_report)
 
     def run(self, callback=None, until=None):
-        """Step to ``until`` (default: the scenario's duration).
+        """Step to ``until`` [s] (default: the scenario's duration); return the last observation.
 
-        ``callback(observation)`` is called at t = 0 and after every ``output.decimation``-th
-        step. Returns the list of the observations passed to the callback.
+        ``callback(observation)`` is called at the start and after every
+        ``output.decimation``-th step of this call and after its last step. The run ends
+        after ``steps_for(until - t0)`` steps since ``reset`` (none if already there). No
+        observation is kept: a caller that wants them all collects them in ``callback``
+        (``sim.run(observations.append)``). Returns the ``Observation`` of the last state
+        (the last one passed to ``callback``).
         """
         end = self.scenario.duration if until is None else until
+        end_steps = self.steps_for(end - self._t0)
         dec = self.scenario.decimation
-        out = [self.observe()]
+        obs = self.observe()
         if callback:
-            callback(out[0])
-        n = 0
-        while self.state.t < end - 1e-9 * self.dt:
+            callback(obs)
+        k = 0
+        while self._n_steps < end_steps:
             self.advance()
-            n += 1
-            if n % dec == 0 or self.state.t >= end - 1e-9 * self.dt:
+            k += 1
+            if k % dec == 0 or self._n_steps >= end_steps:
                 obs = self.observe()
-                out.append(obs)
                 if callback:
                     callback(obs)
-        return out
+        return obs
+
+
+def _at_time(state, t):
+    """Return a copy of ``state`` (a ``State`` or subclass) at time ``t`` [s].
+
+    Copies the instance's fields at once (as ``State.of_fields`` builds one), so a subclass
+    keeps its own fields; the arrays are shared (they are read-only).
+    """
+    s = object.__new__(type(state))
+    s.__dict__.update(state.__dict__)
+    s.__dict__['t'] = float(t)
+    return s

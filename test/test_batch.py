@@ -36,7 +36,8 @@ def test_simulate_writes_the_documented_columns_and_the_facade_values(tmp_path):
     data = np.array(rows[1:], dtype=float)
     assert data.shape[0] == 11                       # t = 0, 0.5, ..., 5
     sim = Simulation('case1_3bar_L1_iratio5', ['model=rigid', 'duration=5', 'solver.dt=0.5'])
-    obs = sim.run()
+    obs = []
+    sim.run(obs.append)
     psi = np.array([o.hub_angle for o in obs])
     assert np.abs(data[:, rows[0].index('hub_angle')] - psi).max() < 1e-15
     assert np.allclose(data[:, rows[0].index('t')], np.linspace(0.0, 5.0, 11))
@@ -67,4 +68,4 @@ def test_both_convergence_tests_reach_the_rigid_closed_form(convergence):
           f'solver.convergence={convergence}', 'solver.increment_tol=1e-4']
     ref = Simulation('case1_2bar_L1_iratio5', ov[:-2] + ['solver.residual_tol=1e-12']).run()
     obs = Simulation('case1_2bar_L1_iratio5', ov).run()
-    assert abs(obs[-1].hub_angle - ref[-1].hub_angle) < 2e-4
+    assert abs(obs.hub_angle - ref.hub_angle) < 2e-4

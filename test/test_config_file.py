@@ -26,8 +26,10 @@ def test_the_parameter_file_applies_to_any_node_and_holds_the_documented_default
     data = yaml.safe_load(CONFIG.read_text())
     assert list(data) == ['/**'], 'keyed /** so that a renamed node reads it too'
     values = _flatten(data['/**']['ros__parameters'])
-    assert sorted(values) == sorted(spec.name for spec in PARAMETERS)
-    for spec in PARAMETERS:
+    # A default computed at start (None: exit_on_failure follows duration) is left out.
+    fixed = [spec for spec in PARAMETERS if spec.default is not None]
+    assert sorted(values) == sorted(spec.name for spec in fixed)
+    for spec in fixed:
         got = values[spec.name]
         assert got == spec.default and type(got) is type(spec.default), (
             f'{spec.name}: {got!r} in {CONFIG.name}, default {spec.default!r}')

@@ -22,7 +22,9 @@ from flex_deploy_sim.solver.newton import Evaluation, newton_solve
 def run(name, overrides, until=None):
     """Run a bundled scenario with overrides; return the simulation and its observations."""
     sim = Simulation(name, overrides)
-    return sim, sim.run(until=until)
+    obs = []
+    sim.run(obs.append, until=until)
+    return sim, obs
 
 
 # -- the generic Newton loop on a toy problem ---------------------------------------------
@@ -105,7 +107,8 @@ def test_rigid_case1_hub_angle_follows_the_closed_form(name):
     m, l, I_hub = _case1_mass_length_inertia(sc)
     n_bars = len(sc.bars)
     sim = Simulation(sc)
-    obs = sim.run()
+    obs = []
+    sim.run(obs.append)
     by_t = {round(o.t, 6): o for o in obs}
     for t, theta in ((50.0, np.pi / 2), (100.0, np.pi)):
         expected = quad(lambda th: ref.planar_chain_rate(n_bars, I_hub, m, l, th), 0.0, theta,
@@ -158,7 +161,9 @@ def test_hinge_torque_matches_the_rigid_chain_momentum_balance():
         'solver.dt=0.05', 'duration=31'])
     m, l, _ = _case1_mass_length_inertia(sc)
     sim = Simulation(sc)
-    obs = {round(o.t, 6): o for o in sim.run()}
+    samples = []
+    sim.run(samples.append)
+    obs = {round(o.t, 6): o for o in samples}
 
     def outer_H(t):
         o = obs[round(t, 6)]
@@ -436,7 +441,8 @@ def test_gravity_gradient_pitch_libration_period():
     I_B = R_B.T @ I_N @ R_B
     n = sc.orbit.mean_motion
     omega = n * np.sqrt(3.0 * (I_B[1, 1] - I_B[0, 0]) / I_B[2, 2])
-    obs = sim.run()
+    obs = []
+    sim.run(obs.append)
     t = np.array([o.t for o in obs])
     psi = np.array([o.hub_angle for o in obs])
     k = int(np.argmax(np.abs(psi)))            # the far turning point, half a period in
@@ -458,7 +464,7 @@ def test_tangent_reuse_gives_the_same_answer_with_fewer_factorisations():
     for reuse in (0, 3):
         sim = Simulation('case1_2bar_L1_iratio5', [f'solver.tangent_reuse={reuse}',
                                                    'duration=30'])
-        obs = sim.run()[-1]
+        obs = sim.run()
         results[reuse] = (obs.hub_angle, obs.tip_deflection, sim.stepper.n_factorisations)
     (psi0, tip0, n0), (psi3, tip3, n3) = results[0], results[3]
     assert abs(psi3 - psi0) <= 1e-7 * abs(psi0)

@@ -373,8 +373,8 @@ def test_bad_commands_rejected_counted_and_change_nothing(ros):
     """Each kind of bad command is rejected and counted; the motion is that of a clean run."""
     clean, clean_rejected, _ = _paused_command_run(ros, bad=False)
     dirty, rejected, diag = _paused_command_run(ros, bad=True)
-    assert clean_rejected == {'targets': 0, 'array': 0, 'trajectory': 0}
-    assert rejected == {'targets': 4, 'array': 1, 'trajectory': 1}
+    assert clean_rejected == {'targets': 0, 'array': 0, 'trajectory': 0, 'wrench': 0}
+    assert rejected == {'targets': 4, 'array': 1, 'trajectory': 1, 'wrench': 0}
     values = {kv.key: kv.value for kv in diag.status[0].values}
     assert values['rejected commands (targets)'] == '4'
     assert values['rejected commands (array)'] == '1'
@@ -423,7 +423,11 @@ def test_pause_stops_time_and_reset_keeps_clock_monotonic(ros):
 
 
 def test_failed_step_keeps_node_alive_with_error_diagnostic(ros, tmp_path):
-    """A step that does not converge: ERROR diagnostic, no new state, recording finished."""
+    """A step that does not converge: ERROR diagnostic, no new state, recording written out.
+
+    The recording stays open (a reset goes on into the same file, issue 12) with every
+    message written to the file; it is finished when the node closes.
+    """
     probe = ros.probe()
     path = tmp_path / 'fail.mcap'
     node = ros.sim_node(SMALL + ['solver.max_iterations=1', 'solver.max_step_cuts=0'],
@@ -436,10 +440,12 @@ def test_failed_step_keeps_node_alive_with_error_diagnostic(ros, tmp_path):
     assert node.sim.t == 0.0
     ros.drain()
     assert all(messages.stamp_to_ns(m.clock) == 0 for m in probe.received['clock'])
-    assert not node.outputs.recorder.is_open
-    summary = make_reader(open(path, 'rb')).get_summary()
-    assert summary is not None and summary.statistics.message_count > 0
+    rec = node.outputs.recorder
+    assert rec.is_open and rec.written_count == rec.message_count > 0
     assert probe.reset(ros).success
+    assert node.close()
+    summary = make_reader(open(path, 'rb')).get_summary()
+    assert summary is not None and summary.statistics.message_count >= rec.written_count
 
 
 # ----------------------------------------------------------------------------------------------
@@ -613,7 +619,8 @@ def test_resimulation_reproduces_recorded_hub_angles(ros, tmp_path):
     ros.spin_until(lambda: node.accepted['array'] == 1)
     second = tmp_path / 'resim.mcap'
     node, live = _resimulate(ros, node, first, second, 20.0)
-    assert node.replayed == 4 and node.accepted == {'targets': 1, 'trajectory': 1, 'array': 1}
+    assert node.replayed == 4 and node.accepted == {
+        'targets': 1, 'trajectory': 1, 'array': 1, 'wrench': 0}
     assert len(live) == 41
     # The re-simulation recorded the replayed commands again, at the same times.
     commands = [outputs.topic_names()[k] for k in outputs.COMMAND_TOPICS]
@@ -639,7 +646,8 @@ def test_resimulation_repeats_a_reset(ros, tmp_path):
     ros.spin_until(lambda: node.accepted['array'] == 1)
     second = tmp_path / 'resim_reset.mcap'
     node, _ = _resimulate(ros, node, first, second, 14.0)
-    assert node.replayed == 3 and node.accepted == {'targets': 1, 'trajectory': 0, 'array': 1}
+    assert node.replayed == 3 and node.accepted == {
+        'targets': 1, 'trajectory': 0, 'array': 1, 'wrench': 0}
     events = outputs.topic_names()['events']
     recorded = [[(t, bytes(d)) for _, _, t, d, _ in read_messages(path, topics=[events])]
                 for path in (first, second)]

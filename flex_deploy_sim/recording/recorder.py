@@ -17,12 +17,25 @@ that ``ros2 bag info``, ``ros2 bag play`` and Foxglove open it:
 
 Every byte the writer produces goes to the OS as soon as a record (a chunk, a metadata record)
 is complete, so a file whose process was killed stays readable up to its last complete chunk
-(:func:`read_messages` reads such a file). A failed write (a full disk) stops the recording,
-sets :attr:`McapRecorder.error` and never raises into the caller.
+(:func:`read_messages` reads such a file). A chunk is closed when it holds ``chunk_size``
+bytes of messages or, at the latest, ``flush_period`` seconds of wall time after its first
+message (checked on every write; :meth:`McapRecorder.flush_if_due` checks without writing),
+so a killed process loses at most the messages of the last ``flush_period``.
+
+Two counts: :attr:`McapRecorder.message_count`, the messages accepted by ``write`` (the last
+ones may still be in memory, in the open chunk), and :attr:`McapRecorder.written_count`,
+the messages in chunks written completely to the file (what a reader finds after a crash).
+
+A failed write (a full disk) stops the recording, sets :attr:`McapRecorder.error` and never
+raises into the caller. The file is then cut back to its last complete chunk and finished
+(summary and footer) if the disk takes that much more; otherwise it is left cut there,
+unfinished but readable by :func:`read_messages`. Either way its messages are the
+``written_count`` first ones.
 
 rclpy is not imported here: the batch command records without a ROS graph.
 """
 
+import errno
 import functools
 import json
 import os
@@ -31,6 +44,7 @@ import re
 import struct
 import sys
 import threading
+import time
 import weakref
 
 from mcap.exceptions import McapError
@@ -50,6 +64,12 @@ ROS_DISTRO = 'jazzy'
 #: rosbag2_storage's BagMetadata version in Jazzy (QoS policies as names, QoS as YAML lists).
 METADATA_VERSION = 9
 DEFAULT_CHUNK_SIZE = 768 * 1024
+#: Wall seconds after which an open chunk is closed and written (0: only by its size).
+DEFAULT_FLUSH_PERIOD = 1.0
+#: Bytes of a Message record besides its data: opcode, length, channel id, sequence, times.
+_MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
+#: The chunk size given to the MCAP writer: never reached, chunks are closed here.
+_WRITER_CHUNK_SIZE = 1 << 62
 
 MCAP_MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
 
@@ -356,11 +376,25 @@ class _UnbufferedFile:
     def tell(self):
         return self._raw.tell()
 
+    def truncate(self, size):
+        """Cut the file to ``size`` bytes and write on from there."""
+        self._raw.truncate(size)
+        self._raw.seek(size)
+
     def flush(self):
         """Do nothing: there is no buffer (``fsync`` is left to the OS)."""
 
     def close(self):
         self._raw.close()
+
+
+def _checked_flush_period(value):
+    """Return ``value`` as a float if it is a finite number >= 0, else raise RecordingError."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+            0.0 <= value < float('inf')):
+        raise RecordingError(f'flush_period must be a number of wall seconds >= 0 (0: by chunk '
+                             f'size only), got {value!r}')
+    return float(value)
 
 
 def _open_recording(file_path, overwrite):
@@ -370,15 +404,26 @@ def _open_recording(file_path, overwrite):
         return _UnbufferedFile(file_path, overwrite)
     except FileExistsError as exc:
         if file_path.exists():
-            raise RecordingError(
+            raise _os_failure(
                 exc.errno, f'cannot record to {file_path}: it exists and holds an earlier '
                 'recording, which is kept (choose another path, remove it, or allow '
                 'overwriting: record_overwrite / --overwrite)') from None
+        if not file_path.parent.is_dir():
+            raise _os_failure(
+                errno.ENOTDIR, f'cannot record to {file_path}: {os.strerror(errno.ENOTDIR)} '
+                f'({file_path.parent} exists and is not a directory)') from None
         error = exc
     except OSError as exc:
         error = exc
-    raise RecordingError(error.errno,
-                         f'cannot record to {file_path}: {error.strerror or error}') from None
+    raise _os_failure(error.errno,
+                      f'cannot record to {file_path}: {error.strerror or error}') from None
+
+
+def _os_failure(code, message):
+    """Return a RecordingError of ``message`` (its text) carrying the OS's errno ``code``."""
+    err = RecordingError(message)
+    err.errno = code
+    return err
 
 
 def _recording_file(path):
@@ -443,32 +488,136 @@ class _Recording:
 
     Kept apart from :class:`McapRecorder` so that a ``weakref.finalize`` on the recorder can
     hold this object (and close the file) without keeping the recorder alive.
+
+    Chunks are closed here (the MCAP writer's own chunk size is never reached): by size
+    (``chunk_size`` bytes of Message records) or by age (``flush_period`` wall seconds since
+    the chunk's first message), in :meth:`flush_chunk`, which also moves the chunk's
+    messages from the pending to the written counts once all of it is in the file.
     """
 
-    def __init__(self, stream, owns_stream, file_path, bag_dir, chunk_size, compression):
+    def __init__(self, stream, owns_stream, file_path, bag_dir, chunk_size, compression,
+                 flush_period):
         self.lock = threading.RLock()
         self.stream = stream
         self.owns_stream = owns_stream
         self.file_path = file_path
         self.bag_dir = bag_dir
-        self.writer = Writer(stream, chunk_size=chunk_size, compression=compression)
+        self.chunk_size = chunk_size
+        self.flush_period = flush_period
+        self.writer = Writer(stream, chunk_size=_WRITER_CHUNK_SIZE, compression=compression)
         self.schema_ids = {}
         self.channels = {}      # topic -> (channel id, msg_type)
         self.topics = {}        # topic -> (msg_type, qos yaml, type hash)
-        self.counts = {}
+        self.counts = {}        # topic -> messages accepted
         self.sequences = {}
-        self.start_ns = None
-        self.end_ns = None
+        self.written = _Counts()   # messages in complete chunks in the file
+        self.pending = _Counts()   # messages of the open chunk (in memory)
+        self.pending_bytes = 0
+        self.chunk_opened = 0.0    # time.monotonic() of the open chunk's first message
         self.is_open = True
         self.error = None
+        self.finished_after_error = False
 
-    def fail(self, action, exc):
-        """Stop recording after an OS error: remember why, release the file, never raise."""
+    def add(self, topic, nbytes, log_time_ns):
+        """Count one message accepted into the open chunk; close the chunk if it is due.
+
+        Return False if closing the chunk failed (the recording stopped).
+        """
+        if not self.pending.total:
+            self.chunk_opened = time.monotonic()
+        self.pending.add(topic, log_time_ns)
+        self.pending_bytes += _MESSAGE_OVERHEAD + nbytes
+        if self.pending_bytes >= self.chunk_size or self.chunk_due():
+            return self.flush_chunk()
+        return True
+
+    def chunk_due(self):
+        """Return True when the open chunk holds messages ``flush_period`` old (wall time)."""
+        return bool(self.flush_period and self.pending.total
+                    and time.monotonic() - self.chunk_opened >= self.flush_period)
+
+    def flush_chunk(self):
+        """Close the open chunk and write it to the file; return False if that failed.
+
+        A failure stops the recording (:meth:`fail`) and keeps the complete chunks before
+        it (:meth:`salvage`).
+        """
+        if not self.is_open:
+            return False
+        if not self.pending.total:
+            return True
+        start = self._tell()
+        try:
+            self.writer.flush()
+        except OSError as exc:
+            self.fail('writing a chunk', exc, salvage_at=start)
+            return False
+        self.written.merge(self.pending)
+        self.pending = _Counts()
+        self.pending_bytes = 0
+        return True
+
+    def _tell(self):
+        try:
+            return self.stream.tell()
+        except (OSError, ValueError, AttributeError):
+            return None
+
+    def fail(self, action, exc, salvage_at=None):
+        """Stop recording after an OS error: remember why, release the file, never raise.
+
+        ``salvage_at``: the file offset where the failed write began (the end of the last
+        complete record); the file is cut back there and finished if it can be.
+        """
         reason = (getattr(exc, 'strerror', None) or str(exc)) or type(exc).__name__
         self.error = (f'recording to {self.file_path or "stream"} stopped: {action} failed: '
                       f'{reason}')
         self.is_open = False
+        if salvage_at is not None and self.owns_stream:
+            self.finished_after_error = self.salvage(salvage_at)
         self.release()
+
+    def salvage(self, offset):
+        """Cut the file back to ``offset`` and finish it with what was written before.
+
+        The messages of the failed chunk are dropped from the writer (its chunk builder and
+        statistics: private members of mcap's ``Writer``, checked for) so that the summary
+        describes the file's ``written`` messages. Return True if the file was finished;
+        otherwise it is left cut at ``offset`` (complete records only).
+        """
+        try:
+            self.stream.truncate(offset)
+        except (OSError, ValueError, AttributeError):
+            return False
+        writer = self.writer
+        builder = getattr(writer, '_Writer__chunk_builder', None)
+        stats = getattr(writer, '_Writer__statistics', None)
+        if builder is None or stats is None:
+            return False
+        try:
+            lost_chunk = builder.num_messages > 0
+            builder.reset()
+            if lost_chunk:
+                stats.chunk_count -= 1
+            ids = {topic: channel_id for topic, (channel_id, _) in self.channels.items()}
+            stats.message_count = self.written.total
+            stats.channel_message_counts.clear()
+            for topic, n in self.written.by_topic.items():
+                stats.channel_message_counts[ids[topic]] = n
+            stats.message_start_time = self.written.start_ns or 0
+            stats.message_end_time = self.written.end_ns or 0
+            metadata = self.finish_file(self.written.by_topic, self.written.start_ns,
+                                        self.written.end_ns)
+        except (OSError, struct.error, ValueError, KeyError, AttributeError):
+            try:
+                self.stream.truncate(offset)
+            except (OSError, ValueError):
+                pass
+            return False
+        error = self.error
+        self.write_bag_yaml(metadata)
+        self.error = error
+        return True
 
     def release(self):
         """Close the underlying file if this recording opened it."""
@@ -483,32 +632,81 @@ class _Recording:
             except (OSError, ValueError):
                 pass
 
+    def finish_file(self, counts, start_ns, end_ns):
+        """Write the rosbag2 metadata record, the summary and the footer (may raise OSError)."""
+        file_name = self.file_path.name if self.file_path else ''
+        counts = {topic: counts.get(topic, 0) for topic in self.topics}
+        metadata = _bag_metadata(file_name, self.topics, counts, start_ns, end_ns)
+        self.writer.add_metadata('rosbag2', {'serialized_metadata': _dump_yaml(metadata)})
+        self.writer.finish()
+        return metadata
+
     def close(self):
-        """Write the rosbag2 metadata record and the summary, then close the file."""
+        """Write the last chunk, the rosbag2 metadata record and the summary; close the file."""
         with self.lock:
             if not self.is_open:
                 return self.error is None
-            self.is_open = False
-            file_name = self.file_path.name if self.file_path else ''
-            metadata = _bag_metadata(
-                file_name, self.topics, self.counts, self.start_ns, self.end_ns)
-            serialized = _dump_yaml(metadata)
+            if not self.flush_chunk():
+                return False
+            start = self._tell()
             try:
-                self.writer.add_metadata('rosbag2', {'serialized_metadata': serialized})
-                self.writer.finish()
+                metadata = self.finish_file(self.written.by_topic, self.written.start_ns,
+                                            self.written.end_ns)
             except (OSError, struct.error, ValueError) as exc:
+                if start is not None and self.owns_stream:
+                    # Leave the complete chunks, without the part of the summary written.
+                    try:
+                        self.stream.truncate(start)
+                    except (OSError, ValueError):
+                        pass
                 self.fail('finishing the file', exc)
                 return False
+            self.is_open = False
             self.release()
-            if self.bag_dir is not None:
-                try:
-                    (self.bag_dir / 'metadata.yaml').write_text(
-                        _dump_yaml({'rosbag2_bagfile_information': metadata}),
-                        encoding='utf-8')
-                except OSError as exc:
-                    self.error = f'{self.bag_dir / "metadata.yaml"}: not written: {exc}'
-                    return False
+            return self.write_bag_yaml(metadata)
+
+    def write_bag_yaml(self, metadata):
+        """Write a bag directory's ``metadata.yaml``; return False (and say why) if not."""
+        if self.bag_dir is None:
             return True
+        try:
+            (self.bag_dir / 'metadata.yaml').write_text(
+                _dump_yaml({'rosbag2_bagfile_information': metadata}), encoding='utf-8')
+        except OSError as exc:
+            self.error = f'{self.bag_dir / "metadata.yaml"}: not written: {exc}'
+            return False
+        return True
+
+
+class _Counts:
+    """Message counts of a part of a recording: in all, per topic, and their time range."""
+
+    __slots__ = ('total', 'by_topic', 'start_ns', 'end_ns')
+
+    def __init__(self):
+        self.total = 0
+        self.by_topic = {}
+        self.start_ns = None
+        self.end_ns = None
+
+    def add(self, topic, log_time_ns):
+        """Count one message of ``topic`` logged at ``log_time_ns``."""
+        self.total += 1
+        self.by_topic[topic] = self.by_topic.get(topic, 0) + 1
+        if self.start_ns is None or log_time_ns < self.start_ns:
+            self.start_ns = log_time_ns
+        if self.end_ns is None or log_time_ns > self.end_ns:
+            self.end_ns = log_time_ns
+
+    def merge(self, other):
+        """Add the counts of ``other`` (a ``_Counts``)."""
+        self.total += other.total
+        for topic, n in other.by_topic.items():
+            self.by_topic[topic] = self.by_topic.get(topic, 0) + n
+        for t in (other.start_ns, other.end_ns):
+            if t is not None:
+                self.start_ns = t if self.start_ns is None else min(self.start_ns, t)
+                self.end_ns = t if self.end_ns is None else max(self.end_ns, t)
 
 
 class McapRecorder:
@@ -520,20 +718,26 @@ class McapRecorder:
         ``tell``) is also accepted; it is flushed but not closed.
     :param metadata: ``{name: {key: value}}`` of strings, written at once as MCAP Metadata
         records (the node passes ``scenario``, ``parameters`` and ``package``).
-    :param chunk_size: bytes of messages per chunk (rosbag2's default is 768 KiB).
+    :param chunk_size: bytes of messages per chunk (rosbag2's default is 768 KiB): a chunk
+        is closed and written once its Message records (data plus 31 bytes each) reach it.
     :param compression: ``'none'`` (rosbag2's default), ``'zstd'`` or ``'lz4'``.
     :param overwrite: replace an existing file; by default an existing recording is never
         touched and the constructor raises instead.
+    :param flush_period: [wall s] close the open chunk and write it to the file once its
+        first message is this old (checked on each :meth:`write`, and by
+        :meth:`flush_if_due`), so a killed process loses at most this much; ``0`` closes
+        chunks by size only (rosbag2's behaviour: up to one chunk lost). Default 1 s.
     :raises RecordingError: the file exists (and ``overwrite`` is false), or the path cannot
         be created or opened for writing, naming the path and the OS's reason; or
-        ``metadata``, ``chunk_size`` or ``compression`` is invalid.
+        ``metadata``, ``chunk_size``, ``compression`` or ``flush_period`` is invalid.
     """
 
     _COMPRESSION = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD,
                     'lz4': CompressionType.LZ4}
 
     def __init__(self, path, metadata=None, chunk_size=DEFAULT_CHUNK_SIZE, compression='none',
-                 overwrite=False):
+                 overwrite=False, flush_period=DEFAULT_FLUSH_PERIOD):
+        flush_period = _checked_flush_period(flush_period)
         if compression not in self._COMPRESSION:
             raise RecordingError(
                 f'compression must be one of {sorted(self._COMPRESSION)}, got {compression!r}')
@@ -549,7 +753,7 @@ class McapRecorder:
             owns = True
         try:
             rec = _Recording(stream, owns, file_path, bag_dir, chunk_size,
-                             self._COMPRESSION[compression])
+                             self._COMPRESSION[compression], flush_period)
         except McapError as exc:  # compression library missing
             if owns:
                 stream.close()
@@ -563,8 +767,15 @@ class McapRecorder:
         except OSError as exc:
             rec.fail('writing the header', exc)
             self._finalizer.detach()
-            raise RecordingError(exc.errno, f'cannot record to {file_path or "stream"}: '
-                                 f'{exc.strerror or exc}') from None
+            if owns and file_path.is_file():
+                # Created here and holding nothing readable: do not leave it to block the
+                # next attempt ("exists").
+                try:
+                    file_path.unlink()
+                except OSError:
+                    pass
+            raise _os_failure(exc.errno, f'cannot record to {file_path or "stream"}: '
+                              f'{exc.strerror or exc}') from None
 
     @staticmethod
     def _checked_metadata(metadata):
@@ -593,13 +804,38 @@ class McapRecorder:
 
     @property
     def message_count(self):
-        """The number of messages written so far."""
+        """The number of messages accepted by :meth:`write` so far.
+
+        The last ones may still be in memory (the open chunk, :attr:`pending_count`) and
+        are lost if the process dies or the disk fills up: :attr:`written_count` is what
+        reached the file.
+        """
         return sum(self._rec.counts.values())
 
     @property
+    def written_count(self):
+        """The number of messages in chunks written completely to the file.
+
+        What a reader finds in the file (after a crash of the process too, though not of
+        the OS: nothing is ``fsync``-ed). Equal to :attr:`message_count` after a
+        successful :meth:`close`; after a write failure, the messages kept.
+        """
+        return self._rec.written.total
+
+    @property
+    def pending_count(self):
+        """The number of accepted messages not yet in the file (the open chunk)."""
+        return self._rec.pending.total if self._rec.is_open else 0
+
+    @property
     def topic_counts(self):
-        """The number of messages written per topic, as a new dict."""
+        """The number of messages accepted per topic, as a new dict."""
         return dict(self._rec.counts)
+
+    @property
+    def flush_period(self):
+        """The longest wall time [s] a message waits in memory (0: chunks by size only)."""
+        return self._rec.flush_period
 
     @property
     def is_open(self):
@@ -610,6 +846,11 @@ class McapRecorder:
     def error(self):
         """Why the recording stopped early (a message naming the file and reason), or None."""
         return self._rec.error
+
+    @property
+    def finished_after_error(self):
+        """True if, after a write failure, the file was cut back and finished (summary)."""
+        return self._rec.finished_after_error
 
     # -- recording
 
@@ -640,13 +881,16 @@ class McapRecorder:
             try:
                 schema_id = rec.schema_ids.get(full_type)
                 if schema_id is None:
-                    text = schema_text(full_type)
-                    schema_id = rec.writer.register_schema(
-                        full_type, SCHEMA_ENCODING, text.encode('utf-8'))
+                    text = schema_text(full_type).encode('utf-8')
+                    schema_id = rec.writer.register_schema(full_type, SCHEMA_ENCODING, text)
                     rec.schema_ids[full_type] = schema_id
+                    # The Schema record goes into the open chunk too.
+                    rec.pending_bytes += 23 + len(full_type) + len(SCHEMA_ENCODING) + len(text)
+                channel_meta = {'offered_qos_profiles': qos_text, 'topic_type_hash': hash_string}
                 channel_id = rec.writer.register_channel(
-                    topic, MESSAGE_ENCODING, schema_id,
-                    {'offered_qos_profiles': qos_text, 'topic_type_hash': hash_string})
+                    topic, MESSAGE_ENCODING, schema_id, channel_meta)
+                rec.pending_bytes += 25 + len(topic) + len(MESSAGE_ENCODING) + sum(
+                    8 + len(k) + len(v) for k, v in channel_meta.items())
             except OSError as exc:
                 rec.fail(f'registering {topic}', exc)
                 raise RecordingError(rec.error) from None
@@ -664,8 +908,10 @@ class McapRecorder:
         :param log_time_ns: the record time [ns] (sim time for the simulator), >= 0.
         :param publish_time_ns: the publish time [ns], default ``log_time_ns``.
 
-        An OS error (a full disk) stops the recording: :attr:`error` tells why, the file is
-        released, and this and every later call return False. Nothing is raised for it.
+        The message joins the open chunk, which is written to the file when it is full or
+        ``flush_period`` old. An OS error (a full disk) stops the recording: :attr:`error`
+        tells why, the file keeps its :attr:`written_count` messages and is released, and
+        this and every later call return False. Nothing is raised for it.
 
         :raises RecordingError: ``topic`` was never registered or a time is negative (caller
             bugs, not I/O failures).
@@ -694,11 +940,28 @@ class McapRecorder:
                 return False
             rec.sequences[topic] = sequence
             rec.counts[topic] += 1
-            if rec.start_ns is None or log_time_ns < rec.start_ns:
-                rec.start_ns = log_time_ns
-            if rec.end_ns is None or log_time_ns > rec.end_ns:
-                rec.end_ns = log_time_ns
-            return True
+            return rec.add(topic, len(data), log_time_ns)
+
+    def flush(self):
+        """Close the open chunk now and write it to the file; return False if that failed.
+
+        Also False once the recording is closed or stopped. Nothing is raised.
+        """
+        with self._rec.lock:
+            return self._rec.flush_chunk()
+
+    def flush_if_due(self):
+        """Write the open chunk if its first message is ``flush_period`` old; see :meth:`flush`.
+
+        For a caller that may stop writing for a while (a paused node): call it from a
+        timer so that nothing waits in memory longer than ``flush_period``. Returns False
+        only if a write failed (or the recording is closed).
+        """
+        rec = self._rec
+        with rec.lock:
+            if not rec.is_open:
+                return False
+            return rec.flush_chunk() if rec.chunk_due() else True
 
     def close(self):
         """Finish the file (rosbag2 metadata record, summary, footer); safe to call again.
@@ -724,8 +987,8 @@ def _open_for_reading(path):
     try:
         return open(path, 'rb')
     except OSError as exc:
-        raise RecordingError(exc.errno, f'cannot read recording {path}: '
-                             f'{exc.strerror or exc}') from None
+        raise _os_failure(exc.errno, f'cannot read recording {path}: '
+                          f'{exc.strerror or exc}') from None
 
 
 def _iter_records(path, strict, emit_chunks):
@@ -848,7 +1111,7 @@ def read_metadata(path):
 
 
 __all__ = [
-    'DEFAULT_CHUNK_SIZE', 'McapRecorder', 'METADATA_VERSION', 'msg_dependencies',
-    'parse_qos_yaml', 'qos_dict', 'qos_yaml', 'read_channels', 'read_messages',
-    'read_metadata', 'schema_text', 'type_hash',
+    'DEFAULT_CHUNK_SIZE', 'DEFAULT_FLUSH_PERIOD', 'McapRecorder', 'METADATA_VERSION',
+    'msg_dependencies', 'parse_qos_yaml', 'qos_dict', 'qos_yaml', 'read_channels',
+    'read_messages', 'read_metadata', 'schema_text', 'type_hash',
 ]

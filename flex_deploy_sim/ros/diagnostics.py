@@ -1,23 +1,44 @@
 """The diagnostic status of ``sim_node`` on ``/diagnostics`` (README, "Topics").
 
-One status (``messages.DIAGNOSTIC_NAME``), published with every sample and on events
-(failure, end of the run, pause). ``run_state`` chooses its level and message, the first
-that applies of: a failed step (ERROR), a stopped recording (WARN), behind the requested
-real-time factor (WARN), paused, duration reached, running. ``NodeDiagnostics`` adds the
-key-values: the real-time factors and the state, the solver's (``outputs.solver_values``),
-the commands' counts, the mode recomputations; ``Outputs.publish_diagnostics`` then adds
-those of the reduced basis (for a ``reduced:`` scenario) and of the recording.
+One status, named ``'<node name>: solver'`` (the diagnostic_updater convention, so that two
+simulators in a graph are told apart), published at its own rate: with a sample when
+``diagnostics_period`` wall seconds have passed since the last one or its level changed,
+with the first and last sample of a run, and at once on events (failure, end of the run,
+pause, reset, a caught callback exception, a hub wrench timeout). ``run_state`` chooses its
+level and message, the first that applies of: a failed step (ERROR), an unexpected exception
+in a callback whose last call raised (ERROR, ``callback_guard``), a failed recording (ERROR,
+naming the file and the OS's reason), a hub wrench dropped by its timeout (WARN), behind
+the requested real-time factor (WARN), paused, duration reached, running.
+``NodeDiagnostics`` adds the key-values: the real-time factors and the state, the solver's
+(``outputs.solver_values``), the commands' counts (and every counter of the command intake's
+``stats()``), the hub wrench held, the mode recomputations, the callback exceptions;
+``Outputs.publish_diagnostics`` then adds those of the reduced basis (for a ``reduced:``
+scenario) and of the recording (its ``recorded messages`` are those that reached the file).
 """
 
+import time
+
 from flex_deploy_sim.ros import outputs as out_mod
+from flex_deploy_sim.ros.callback_guard import describe
 
 
-def run_state(failure, recording_error, behind, paused, done):
-    """Return ``(level, message)`` of the node's status (module docstring)."""
+def run_state(failure, recording_error, behind, paused, done, callback_error=None,
+              wrench_warning=None):
+    """Return ``(level, message)`` of the node's status (module docstring).
+
+    ``failure``: the message of a failed step (``SteppingLoop.failure_status``) or None;
+    ``recording_error``: why the recording stopped, or None; ``callback_error``: the
+    ``'<callback>: <Type>: <message>'`` of a callback whose last call raised, or None;
+    ``wrench_warning``: why the hub wrench dropped to zero (``wrench_timeout``), or None.
+    """
     if failure is not None:
-        return 'error', f'solver failed: {failure}'
+        return 'error', failure
+    if callback_error is not None:
+        return 'error', f'unexpected exception in {callback_error}'
     if recording_error is not None:
-        return 'warn', recording_error
+        return 'error', recording_error
+    if wrench_warning is not None:
+        return 'warn', wrench_warning
     if behind:
         return 'warn', 'behind the requested real-time factor'
     if paused:
@@ -27,39 +48,89 @@ def run_state(failure, recording_error, behind, paused, done):
     return 'ok', 'running'
 
 
+def written_messages(recorder):
+    """Return the messages of ``recorder`` that reached its file (``written_count``)."""
+    return int(recorder.written_count)
+
+
+def command_stats(commands):
+    """Return the key-values of ``commands.stats()`` (the intake's counters), if it has one.
+
+    An exception of ``stats()`` becomes one key-value saying so (the status still goes out).
+    """
+    stats = getattr(commands, 'stats', None)
+    if not callable(stats):
+        return []
+    try:
+        return [(str(key), value) for key, value in stats().items()]
+    except Exception as exc:
+        return [('command stats', f'unavailable: {describe(exc)}')]
+
+
 class NodeDiagnostics:
     """Publish a ``SimNode``'s diagnostic status; log a stopped recording once.
 
     Args:
         node: the ``SimNode``; its public status is read at every publish (``sim``,
-            ``outputs``, ``cfg``, ``failure``, ``behind``, ``paused``, ``done``,
-            ``achieved_rtf``, ``rejected``, ``accepted``, ``replayed``, ``clock_ns()``).
+            ``outputs``, ``cfg``, ``failure_status``, ``behind``, ``paused``, ``done``,
+            ``achieved_rtf``, ``rejected``, ``accepted``, ``replayed``, ``commands``,
+            ``guard``, ``clock_ns()``).
         L0_N: the initial angular momentum [kg m^2/s], shape (3,), of the drift values.
     """
 
-    def __init__(self, node, L0_N):
+    def __init__(self, node, L0_N, clock=time.monotonic):
         self.node = node
         self.L0_N = L0_N
         self._recording_reported = False
+        self._clock = clock
+        self._last = None            # (wall s, level) of the last status published
+        self.published = 0
 
-    def publish(self, obs=None, ns=None):
-        """Publish the status of ``obs`` at ``ns`` [ns] (default: the current state, now)."""
+    def publish(self, obs=None, ns=None, periodic=False):
+        """Publish the status of ``obs`` at ``ns`` [ns] (default: the current state, now).
+
+        ``periodic``: skip it unless ``diagnostics_period`` wall seconds have passed since
+        the last status or the level changed (0 = never skip). Returns True if published.
+        """
         node = self.node
         outputs = node.outputs
+        guard = getattr(node, 'guard', None)
+        wrench = getattr(node, 'wrench', None)
+        wrench_warn, wrench_text = wrench.status() if wrench is not None else (False, 'none')
+        level, message = run_state(node.failure_status, outputs.recording_error, node.behind,
+                                   node.paused, node.done,
+                                   guard.active if guard is not None else None,
+                                   f'hub wrench {wrench_text}' if wrench_warn else None)
+        now = self._clock()
+        period = node.cfg.get('diagnostics_period', 0.0)
+        if (periodic and period > 0.0 and self._last is not None and self._last[1] == level
+                and now - self._last[0] < period):
+            return False
+        self._last = (now, level)
+        self.published += 1
         obs = node.sim.observe() if obs is None else obs
         ns = node.clock_ns() if ns is None else ns
-        level, message = run_state(node.failure, outputs.recording_error, node.behind,
-                                   node.paused, node.done)
+        # The state of the run itself: a callback's or the recording's error is not one.
+        state = ('failed' if node.failure is not None
+                 else run_state(None, None, node.behind, node.paused, node.done)[1])
         achieved = 'n/a' if node.achieved_rtf is None else float(node.achieved_rtf)
         values = [('real time factor (requested)', float(node.cfg['real_time_factor'])),
                   ('real time factor (achieved)', achieved),
-                  ('state', message if level != 'error' else 'failed')]
+                  ('state', state)]
         values += out_mod.solver_values(obs, self.L0_N)
         values += [(f'rejected commands ({k})', n) for k, n in node.rejected.items()]
         values += [(f'accepted commands ({k})', n) for k, n in node.accepted.items()]
+        values += command_stats(node.commands)
+        values += [('hub wrench', wrench_text),
+                   ('lockstep timeouts', getattr(node, 'lockstep_timeouts', 0))]
         values += [('replayed commands', node.replayed),
                    ('modal recomputations', outputs.modal.recomputations)]
+        if guard is not None:
+            values += guard.values()
         outputs.publish_diagnostics(ns, level, message, values)
         if outputs.recording_error is not None and not self._recording_reported:
             self._recording_reported = True
-            node.get_logger().error(outputs.recording_error + '; the simulation goes on')
+            goes_on = ('exit_on_failure is true: the node finishes and exits with code 1'
+                       if node.cfg.get('exit_on_failure') else 'the simulation goes on')
+            node.get_logger().error(f'{outputs.recording_error}; {goes_on}')
+        return True

@@ -28,7 +28,7 @@ from flex_deploy_sim.fem.rotations import dcm_from_quat, quat_from_dcm
 
 NS_PER_S = 1_000_000_000
 #: Name of the single diagnostic status the node publishes.
-DIAGNOSTIC_NAME = 'flex_deploy_sim: solver'
+DIAGNOSTIC_NAME = 'sim_node: solver'
 DIAGNOSTIC_HARDWARE_ID = 'flex_deploy_sim'
 #: Marker namespace; marker id 0 is the hub, ids 1..n the bars.
 MARKER_NS = 'flex_deploy_sim'
@@ -221,15 +221,16 @@ def markers(view, ns, frame_id, bar_slices, hub_size, line_width, has_hub=True):
     return out
 
 
-def diagnostic_array(ns, level, message, values):
+def diagnostic_array(ns, level, message, values, name=DIAGNOSTIC_NAME):
     """Return a ``diagnostic_msgs/DiagnosticArray`` with the node's single status.
 
     ``level``: a key of :data:`LEVELS`; ``values``: ``(key, value)`` pairs, values turned into
-    strings (floats with ``repr``, so they read back exactly).
+    strings (floats with ``repr``, so they read back exactly); ``name``: the status name,
+    ``'<node name>: solver'`` (the diagnostic_updater convention).
     """
     status = DiagnosticStatus()
     status.level = LEVELS[level]
-    status.name = DIAGNOSTIC_NAME
+    status.name = name
     status.message = str(message)
     status.hardware_id = DIAGNOSTIC_HARDWARE_ID
     status.values = [KeyValue(key=str(k), value=_text(v)) for k, v in values]

@@ -29,11 +29,19 @@ PARAMETER_HELP = """parameters (set with --ros-args -p NAME:=VALUE or --params-f
   frame_id, hub_frame_id world and hub frame ids (read-only) [world, hub]
   record_path            MCAP file or folder; empty = no recording (read-only) ['']
   record_overwrite       replace an existing recording there, else refuse (read-only) [false]
+  record_flush_period    wall seconds between forced chunk ends of the recording; 0 = only
+                         when a chunk is full (read-only) [1.0]
+  exit_on_failure        after a failed step or recording: finish the recording and exit
+                         with code 1 [true if duration > 0 at start, else false]
   replay_commands        MCAP whose recorded commands are re-applied (read-only) ['']
   modal.n_modes          elastic modes published, 1..50 (read-only) [4]
   modal.recompute_angle  hinge motion [rad] after which the modes are recomputed [0.05]
   default_max_rate       rate limit [rad/s] of a hinge target without one [0.05]
   max_accel              acceleration limit [rad/s^2] of hinge moves [0.01]
+  diagnostics_period     wall s between diagnostic statuses; 0 = every sample [1.0]
+  wrench_timeout         sim s a ~/hub/wrench is held before it drops to zero; 0 = never [0.0]
+  wrench_lockstep        wait for a ~/hub/wrench answering each sample [false]
+  lockstep_timeout       wall s the lockstep waits before it steps on (WARN) [1.0]
 """
 
 
@@ -46,8 +54,8 @@ class ParameterSpec:
     """One node parameter: default, ROS type name, description, range, read-only flag.
 
     ``low``/``high``: the closed range of a number; ``strict_low``: the value must be
-    greater than ``low`` (checked by :func:`check_parameter`; the descriptor holds the
-    closed range).
+    greater than ``low`` (checked by :func:`check_parameter`; the descriptor's range then
+    starts at the next double above ``low``).
     """
 
     name: str
@@ -90,6 +98,15 @@ PARAMETERS = (
     ParameterSpec('record_overwrite', False, 'bool',
                   'let record_path replace an existing recording (false: refuse to start)',
                   read_only=True),
+    ParameterSpec('record_flush_period', 1.0, 'double',
+                  'wall seconds after which the recording writes out its current chunk, so '
+                  'that a crash (kill -9) loses at most that; 0 = only when a chunk is full',
+                  0.0, INF, read_only=True),
+    # default None: true when ``duration`` > 0 at start, else false (declare_parameters).
+    ParameterSpec('exit_on_failure', None, 'bool',
+                  'after a failed solver step or a failed recording write: finish the '
+                  'recording and exit with code 1 (default: true when duration > 0 at '
+                  'start, else false)'),
     ParameterSpec('replay_commands', '', 'string',
                   'an MCAP recording whose hinge commands are re-applied at their sim times',
                   read_only=True),
@@ -104,6 +121,19 @@ PARAMETERS = (
     ParameterSpec('max_accel', 0.01, 'double',
                   'acceleration limit [rad/s^2] of every planned hinge move', 0.0, INF,
                   strict_low=True),
+    ParameterSpec('diagnostics_period', 1.0, 'double',
+                  'wall seconds between diagnostic statuses published with the samples (a '
+                  'status also goes out at once when its level changes, and on events); 0 = '
+                  'with every sample', 0.0, 3600.0),
+    ParameterSpec('wrench_timeout', 0.0, 'double',
+                  'sim seconds a ~/hub/wrench is held without a newer one before it drops '
+                  'to zero (WARN); 0 = held until the next', 0.0, INF),
+    ParameterSpec('wrench_lockstep', False, 'bool',
+                  'after each published sample, wait for a ~/hub/wrench stamped at that '
+                  'sample (a controller in the loop: one sample of delay at any pace)'),
+    ParameterSpec('lockstep_timeout', 1.0, 'double',
+                  'wall seconds the lockstep waits for a wrench before it steps on (WARN)',
+                  0.0, 3600.0, strict_low=True),
 )
 SPECS = {spec.name: spec for spec in PARAMETERS}
 ROS_TYPES = {'string': ParameterType.PARAMETER_STRING,
@@ -154,8 +184,14 @@ def descriptor(spec):
     d = ParameterDescriptor(type=ROS_TYPES[spec.kind], description=spec.description,
                             read_only=spec.read_only)
     if spec.kind == 'double' and spec.low is not None:
+        # FloatingPointRange is closed: a strict lower bound starts at the next double up,
+        # so that what the descriptor allows is what check_parameter accepts.
+        low = math.nextafter(float(spec.low), INF) if spec.strict_low else float(spec.low)
         d.floating_point_range = [FloatingPointRange(
-            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+            from_value=low, to_value=float(spec.high), step=0.0)]
+        bound = '>' if spec.strict_low else '>='
+        d.additional_constraints = (f'{bound} {spec.low:g}' + (
+            f' and <= {spec.high:g}' if spec.high != INF else ''))
     if spec.kind == 'integer' and spec.low is not None:
         d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
                                         step=1)]
@@ -171,17 +207,47 @@ def declare_parameters(node):
     for spec in PARAMETERS:
         d = descriptor(spec)
         if spec.kind == 'string_array':
-            # An empty list cannot carry its type: declare the type, default []. An
-            # empty override (which rclpy would retype as BYTE_ARRAY) is the default.
-            given = node._parameter_overrides.get(spec.name)
-            if given is not None and given.value is not None and len(given.value) == 0:
-                del node._parameter_overrides[spec.name]
-            param = node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, d)
-            value = param.value if param.type_ != Parameter.Type.NOT_SET else []
+            value = _declare_string_array(node, spec.name, spec.default, d)
         else:
-            value = node.declare_parameter(spec.name, spec.default, d).value
+            value = node.declare_parameter(spec.name, default_value(spec, cfg), d).value
         cfg[spec.name] = check_parameter(spec.name, value)
     return cfg
+
+
+def _declare_string_array(node, name, default, descriptor):
+    """Declare a string-array parameter that holds a value even when empty; return it.
+
+    rclpy types a value from the value itself, and an empty list has no element type (it
+    becomes a byte array), so ``declare_parameter(name, [])`` cannot declare an empty string
+    array, and declaring the type alone leaves the parameter unset: ``get_parameters`` then
+    answers with no value, and ``ros2 param dump`` writes ``# Parameter not set``. The
+    parameter is declared here with an explicitly typed ``Parameter`` (the override's strings,
+    or ``default``), through the same internal call ``declare_parameters`` ends in. An empty
+    override (a parameter file's ``[]``, which rclpy reads as a byte array) is the default.
+    """
+    given = node._parameter_overrides.get(name)
+    value = list(default)
+    if given is not None and given.value is not None:
+        if len(given.value) and not all(isinstance(v, str) for v in given.value):
+            raise NodeConfigError(f'parameter {name} must be a list of strings, got '
+                                  f'{list(given.value)!r}')
+        value = [str(v) for v in given.value]
+    if name in node._parameters:
+        raise NodeConfigError(f'parameter {name} is already declared')
+    node._declare_parameter_common(
+        [Parameter(name, Parameter.Type.STRING_ARRAY, value)], {name: descriptor})
+    return node.get_parameter(name).value
+
+
+def default_value(spec, cfg):
+    """Return the default of ``spec`` given the values declared before it (``cfg``).
+
+    ``exit_on_failure`` defaults to ``duration > 0`` (a scripted run); every other
+    parameter to its ``ParameterSpec.default``.
+    """
+    if spec.name == 'exit_on_failure':
+        return bool(cfg['duration'] > 0.0)
+    return spec.default
 
 
 def checked_updates(params, dt):

@@ -16,7 +16,8 @@ class SamplePublisher:
     Args:
         sim: the ``Simulation``.
         outputs: the node's ``Outputs``.
-        report: ``report(obs, ns)`` publishes the diagnostic status with a sample.
+        report: ``report(obs, ns, periodic)`` publishes the diagnostic status with a sample
+            (``periodic``: only if its own period has passed or its level changed).
 
     Attributes:
         offset_ns: the published clock at sim time 0 [ns].
@@ -30,6 +31,8 @@ class SamplePublisher:
         self.offset_ns = 0
         self.initial_published = False
         self._last_clock_ns = -1
+        #: The stamp [ns] of the last published sample, or None.
+        self.last_sample_ns = None
 
     def clock_ns(self):
         """Return the published clock [ns]: the reset offset plus the sim time."""
@@ -51,19 +54,25 @@ class SamplePublisher:
 
     def publish_initial(self):
         """Publish the clock and a sample of the current (start) state."""
-        self.initial_published = True
+        self.initial_published = False
         ns = self.clock_ns()
         self.publish_clock(ns)
         self.publish_sample(self.sim.observe(), ns)
+        self.initial_published = True
 
-    def publish_sample(self, obs, ns):
-        """Publish the state topics of ``obs`` and the diagnostic status, stamped ``ns``."""
+    def publish_sample(self, obs, ns, last=False):
+        """Publish the state topics of ``obs`` and the diagnostic status, stamped ``ns``.
+
+        The status goes out at its own rate (``report(obs, ns, periodic=True)``), except
+        with the first and the ``last`` sample of a run.
+        """
         self.outputs.publish_sample(obs, ns)
-        self.report(obs, ns)
+        self.last_sample_ns = ns
+        self.report(obs, ns, periodic=not last and self.initial_published)
 
     def publish_step(self, every, last):
         """After a step: publish the clock; a sample every ``every`` steps or when ``last``."""
         ns = self.clock_ns()
         self.publish_clock(ns)
         if self.sim.state.step_index % every == 0 or last:
-            self.publish_sample(self.sim.observe(), ns)
+            self.publish_sample(self.sim.observe(), ns, last)

@@ -4,9 +4,14 @@ A steady-clock timer (a ROS-time timer in a node that itself uses sim time never
 ticks ``SteppingLoop.on_tick``: it takes whole solver steps towards the paced target
 (``pacing.RealTimePacer``) for at most one ``tick_period`` of wall time. Before each step the
 recorded commands that are due are re-applied; after it the clock, and every
-``publish_period`` a sample, go out. A step that does not converge leaves the state as it
-was: the loop logs it, reports it, finishes the recording and stops advancing until a reset.
-``duration`` reached ends the run (``done``).
+``publish_period`` a sample, go out. ``duration`` reached ends the run (``done``).
+
+A step that does not converge leaves the state as it was, and so does an unexpected
+exception anywhere in a tick (the tick is guarded, ``callback_guard``): the loop logs it,
+reports it, writes out what the recording holds so far and stops advancing until a reset;
+the recording stays open, so that after ``~/reset`` the run goes on into the same file. With
+``exit_on_failure`` the loop instead finishes the recording and asks the node to exit with
+code 1 (``exit_reason``); it does the same when the recording fails (a full disk).
 """
 
 from rclpy.clock import Clock, ClockType
@@ -15,6 +20,22 @@ from flex_deploy_sim.errors import ConvergenceError
 from flex_deploy_sim.ros import messages
 from flex_deploy_sim.ros.node_parameters import publish_steps
 from flex_deploy_sim.ros.pacing import RealTimePacer
+
+
+def flush_recording(outputs, due_only=False):
+    """Write out the open chunk of the recording of ``outputs`` (if its recorder can).
+
+    ``due_only``: only if it is ``record_flush_period`` old (``McapRecorder.flush_if_due``,
+    called at every tick so that nothing waits in memory longer than that while the node
+    writes nothing: paused, failed, done); otherwise now (``flush``: a failure, a pause). A
+    failed write stops the recording like a failed message: ``outputs.recording_error``.
+    """
+    rec = outputs.recorder
+    flush = getattr(rec, 'flush_if_due' if due_only else 'flush', None)
+    if not callable(flush) or not rec.is_open:
+        return
+    if flush() is False and rec.error is not None and outputs.recording_error is None:
+        outputs.recording_error = rec.error
 
 
 class SteppingLoop:
@@ -26,16 +47,21 @@ class SteppingLoop:
         cfg: the node's live parameter values (``real_time_factor``, ``tick_period``,
             ``duration``, ``publish_period``), read at every tick.
         publishing: the node's ``SamplePublisher`` (clock and samples).
-        outputs: the node's ``Outputs`` (its recording is finished after a failure).
+        outputs: the node's ``Outputs`` (written out after a failure, finished before an
+            exit).
         before_step: called before each step (re-applies the due recorded commands).
         report: called without arguments to publish the diagnostic status now.
+        guard: a ``CallbackGuard`` for the timer and guard-condition callbacks (None: not
+            guarded); an exception it catches is a failure of the loop.
 
     Attributes:
-        paused, failure (the failed step's error text, or None), done (``duration``
-        reached), steps (steps taken), pacer.
+        paused, failure (the failed step's error text, or None), failure_status (the
+        diagnostic message of the failure, or None), done (``duration`` reached),
+        exit_reason (why the node must exit with code 1, ``exit_on_failure``, or None),
+        steps (steps taken), pacer.
     """
 
-    def __init__(self, node, sim, cfg, publishing, outputs, before_step, report):
+    def __init__(self, node, sim, cfg, publishing, outputs, before_step, report, guard=None):
         self.node = node
         self.sim = sim
         self.cfg = cfg
@@ -45,12 +71,23 @@ class SteppingLoop:
         self.report = report
         self.paused = False
         self.failure = None
+        self.failure_status = None
+        self.exit_reason = None
         self.done = False
         self.steps = 0
         self.pacer = RealTimePacer()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._timer = node.create_timer(cfg['tick_period'], self.on_tick, clock=self._steady)
-        self._kick = node.create_guard_condition(self.on_tick)
+        tick = self.on_tick
+        if guard is not None:
+            tick = guard.wrap('the stepping timer', self.on_tick, on_error=self._tick_failed)
+        self._timer = node.create_timer(cfg['tick_period'], tick, clock=self._steady)
+        self._kick = node.create_guard_condition(tick)
+        #: ``gate()`` -> False holds the next step (``wrench_lockstep``); None: never.
+        self.gate = None
+
+    def kick(self):
+        """Run a tick as soon as the executor is free (a held step may go on now)."""
+        self._kick.trigger()
 
     def set_tick_period(self, period):
         """Change the timer's period [wall s]."""
@@ -59,6 +96,7 @@ class SteppingLoop:
     def restart(self):
         """Clear a failure and the end of the run, and restart the pacing (a reset)."""
         self.failure = None
+        self.failure_status = None
         self.done = False
         self.pacer.restart()
 
@@ -79,9 +117,12 @@ class SteppingLoop:
         the other ready callbacks: waiting for the timer instead would idle, since a timer
         whose callback overran its period skips to the next period boundary.
         """
+        if self.exit_reason is not None:
+            return
+        flush_recording(self.outputs, due_only=True)
         if not self.publishing.initial_published:
             self.publishing.publish_initial()
-        if self.paused or self.failure is not None or self.done:
+        if self._recording_failed() or self.paused or self.failure is not None or self.done:
             return
         pacer = self.pacer
         start = self._wall()
@@ -95,7 +136,9 @@ class SteppingLoop:
                 break
             if not pacer.step_allowed(self.publishing.clock_ns() * 1e-9, dt, target, rtf):
                 break
-            if not self._advance():
+            if self.gate is not None and not self.gate():
+                break                 # the lockstep waits for a wrench (sim_node)
+            if not self._advance() or self._recording_failed():
                 break
             if self._wall() - start >= budget:
                 if not self.done:
@@ -111,24 +154,62 @@ class SteppingLoop:
         try:
             self.sim.advance()
         except ConvergenceError as exc:
-            self._fail(exc)
+            self._fail(str(exc), f'solver failed: {exc}', 'solver step failed')
             return False
         self.steps += 1
         every = publish_steps(self.cfg['publish_period'], self.sim.dt)
         self.publishing.publish_step(every, self.duration_reached())
         return True
 
-    def _fail(self, exc):
+    def _tick_failed(self, text):
+        """Stop advancing after an unexpected exception in a tick (the guard's handler)."""
+        if self.failure is None and self.exit_reason is None:
+            self._fail(f'unexpected exception in {text}',
+                       f'stepping stopped: unexpected exception in {text}',
+                       'the stepping timer failed')
+
+    def _fail(self, failure, status, what):
+        """Stop advancing: log ``what`` and ``failure``, report, keep or finish the recording."""
         logger = self.node.get_logger()
-        self.failure = str(exc)
-        logger.error(f'solver step failed, the node stops advancing (call ~/reset to '
-                     f'recover): {exc}')
-        self.report()
+        self.failure = failure
+        self.failure_status = status
+        self.pacer.restart()
+        if self.cfg.get('exit_on_failure'):
+            logger.error(f'{what} at sim time {self.sim.t:g} s: {failure}; exit_on_failure is '
+                         'true: finishing the recording and exiting with code 1')
+            self._report()
+            self._exit(f'{what} at sim time {self.sim.t:g} s: {failure}')
+            return
+        logger.error(f'{what} at sim time {self.sim.t:g} s, the node stops advancing (call '
+                     f'~/reset to recover): {failure}')
+        self._report()
+        flush_recording(self.outputs)
+
+    def _recording_failed(self):
+        """With ``exit_on_failure``, exit once the recording failed; return True then."""
+        error = self.outputs.recording_error
+        if error is None or not self.cfg.get('exit_on_failure'):
+            return False
+        if self.exit_reason is None:
+            self._report()          # the ERROR status and its log line, once
+            self._exit(f'the recording failed: {error}')
+        return True
+
+    def _exit(self, reason):
+        """Finish the recording and ask the node to exit with code 1 (``exit_reason``)."""
+        self.exit_reason = reason
         recorder = self.outputs.recorder
         if recorder is not None and recorder.is_open:
             self.outputs.close()
-            logger.info(f'recording {recorder.path} finished after the solver failure')
-        self.pacer.restart()
+            self.node.get_logger().info(f'recording {recorder.path} finished')
+
+    def _report(self):
+        """Publish the diagnostic status; an exception there must not hide the failure."""
+        try:
+            self.report()
+        except Exception as exc:
+            self.node.get_logger().error(f'the diagnostic status could not be published: '
+                                         f'{type(exc).__name__}: {exc}')
 
     def _finish(self):
         if not self.done:

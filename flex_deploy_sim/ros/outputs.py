@@ -13,12 +13,14 @@ volatile, keep last 10 (see README, "ROS interface").
 """
 
 import numpy as np
+from rclpy.expand_topic_name import expand_topic_name
 from rclpy.serialization import serialize_message
 import yaml
 
 from flex_deploy_sim import __version__
+from flex_deploy_sim.errors import RecordingError
 from flex_deploy_sim.fem.modes import compute_modes, modal_amplitudes
-from flex_deploy_sim.recording.recorder import McapRecorder, qos_dict
+from flex_deploy_sim.recording.recorder import DEFAULT_FLUSH_PERIOD, McapRecorder, qos_dict
 from flex_deploy_sim.ros import messages
 
 NODE_NAME = 'sim_node'
@@ -34,11 +36,13 @@ STATE_TOPICS = {
     'markers': ('~/markers', 'visualization_msgs/msg/MarkerArray'),
     'diagnostics': ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
 }
-#: Command topics: command kind (of :mod:`flex_deploy_sim.ros.commands`) -> (name, type).
+#: Command topics: command kind (the hinge kinds of :mod:`flex_deploy_sim.ros.commands`, and
+#: ``wrench``: :mod:`flex_deploy_sim.ros.hub_wrench`) -> (name, type).
 COMMAND_TOPICS = {
     'targets': ('~/hinge_targets', 'sensor_msgs/msg/JointState'),
     'trajectory': ('~/hinge_trajectory', 'trajectory_msgs/msg/JointTrajectory'),
     'array': ('~/hinge_commands', 'std_msgs/msg/Float64MultiArray'),
+    'wrench': ('~/hub/wrench', 'geometry_msgs/msg/WrenchStamped'),
 }
 #: Event topics: what happened to the run besides stepping (``reset``), published and
 #: recorded so that a re-simulation from the recording repeats it.
@@ -57,15 +61,11 @@ TOPIC_QOS = qos_dict(depth=QOS_DEPTH, reliability='reliable', durability='volati
 def resolve_name(name, node_name=NODE_NAME, namespace='/'):
     """Return the absolute topic name of ``name`` for a node ``node_name`` in ``namespace``.
 
-    ``~/x`` is private (``<namespace>/<node_name>/x``), ``/x`` absolute, ``x`` relative to
-    the namespace; this is what ``Node.resolve_topic_name`` returns for these names.
+    ``rclpy.expand_topic_name`` (rcl's expansion: ``~/x`` private, ``/x`` absolute, ``x``
+    relative to the namespace); without remappings this is what ``Node.resolve_topic_name``
+    returns. The batch recording names its topics with it, as a node of that name would.
     """
-    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
-    if name.startswith('~/'):
-        return f'{ns}/{node_name}/{name[2:]}'
-    if name.startswith('/'):
-        return name
-    return f'{ns}/{name}'
+    return expand_topic_name(name, node_name, '/' + namespace.strip('/'))
 
 
 def topic_names(node_name=NODE_NAME, namespace='/', resolve=None):
@@ -271,8 +271,9 @@ class Outputs:
         only) and the recording's.
         """
         values = list(values) + self.modal.diagnostic_values(self.sim) + self.recording_values()
-        return self.emit('diagnostics', messages.diagnostic_array(ns, level, message, values),
-                         ns)
+        return self.emit('diagnostics', messages.diagnostic_array(
+            ns, level, message, values, getattr(self, 'diagnostic_name',
+                                                messages.DIAGNOSTIC_NAME)), ns)
 
     def publish_event(self, text, ns):
         """Publish and record an event of the run (``'reset'``) at ``ns`` [ns]."""
@@ -285,7 +286,12 @@ class Outputs:
     # -- recording state
 
     def recording_values(self):
-        """Return the diagnostic key-values of the recording: state, path, messages."""
+        """Return the diagnostic key-values of the recording: state, path, messages.
+
+        ``recorded messages``: those that reached the file (the recorder's
+        ``written_count``); ``recording buffer (messages)``: those accepted but still in
+        memory (its open chunk, written within its ``flush_period``).
+        """
         rec = self.recorder
         if rec is None:
             return [('recording', 'off')]
@@ -295,8 +301,10 @@ class Outputs:
             state = 'on'
         else:
             state = 'closed'
+        written = getattr(rec, 'written_count', rec.message_count)
+        pending = getattr(rec, 'pending_count', rec.message_count - written)
         return [('recording', state), ('recording path', str(rec.path)),
-                ('recorded messages', rec.message_count)]
+                ('recorded messages', written), ('recording buffer (messages)', pending)]
 
     def close(self):
         """Finish the recording (if any); return True if it was finished properly."""
@@ -330,27 +338,36 @@ class BatchRecording:
     """Record a batch run (no ROS graph) to MCAP through the same :class:`Outputs` path.
 
     Every sample passed to :meth:`sample` gives ``/clock``, the state topics and a diagnostic
-    status, stamped with its sim time. Raises RecordingError if ``path`` is unwritable, or
-    exists and ``overwrite`` is false.
+    status, stamped with its sim time. ``flush_period`` [wall s]: of the
+    :class:`~flex_deploy_sim.recording.recorder.McapRecorder` (a killed run loses at most
+    that much). Raises RecordingError if ``path`` is unwritable, or exists and
+    ``overwrite`` is false.
     """
 
     def __init__(self, sim, path, parameters=None, frame_id='world', hub_frame_id='hub',
-                 overwrite=False):
+                 overwrite=False, flush_period=DEFAULT_FLUSH_PERIOD):
         params = {'scenario': sim.scenario.name}
         params.update(parameters or {})
         self.recorder = McapRecorder(path, metadata=recording_metadata(sim, params),
-                                     overwrite=overwrite)
+                                     overwrite=overwrite, flush_period=flush_period)
         self.outputs = Outputs(sim, frame_id, hub_frame_id, recorder=self.recorder)
         self.L0_N = None
 
     def sample(self, obs):
-        """Record ``obs`` (an ``Observation`` of the simulation being run)."""
+        """Record ``obs`` (an ``Observation`` of the simulation being run).
+
+        Raises:
+            RecordingError: the recording stopped (a full disk): the message names the file,
+                the OS's reason and how many messages the file keeps (:meth:`failure`).
+        """
         ns = messages.seconds_to_ns(obs.t)
         if self.L0_N is None:
             self.L0_N = np.asarray(obs.angular_momentum_N, dtype=float)
         self.outputs.publish_clock(ns)
         self.outputs.publish_sample(obs, ns)
         self.outputs.publish_diagnostics(ns, 'ok', 'batch run', solver_values(obs, self.L0_N))
+        if self.outputs.recording_error is not None:
+            raise RecordingError(self.failure())
 
     def close(self):
         """Finish the file; return True if it was finished properly."""
@@ -360,3 +377,26 @@ class BatchRecording:
     def error(self):
         """Why the recording stopped early, or None."""
         return self.outputs.recording_error
+
+    @property
+    def path(self):
+        """The .mcap file."""
+        return self.recorder.path
+
+    @property
+    def written_count(self):
+        """Messages that reached the file (``McapRecorder.written_count``)."""
+        return self.recorder.written_count
+
+    @property
+    def message_count(self):
+        """Messages handed to the recorder (``McapRecorder.message_count``)."""
+        return self.recorder.message_count
+
+    def failure(self):
+        """Return what a user is told when the recording stopped: why, and what was kept."""
+        rec = self.recorder
+        kept = ('the file was finished' if rec.finished_after_error
+                else 'the file was left unfinished, readable up to its last complete chunk')
+        return (f'{self.error}; {rec.written_count} of {rec.message_count} messages reached '
+                f'the file and are kept ({kept})')

@@ -97,7 +97,7 @@ def build_parser():
 
 def is_command_input(topic):
     """Return True if ``topic`` is one of the simulator's command inputs (any node name)."""
-    suffixes = [name[1:] for name, _ in COMMAND_TOPICS.values()] + ['/hub/wrench']
+    suffixes = [name[1:] for name, _ in COMMAND_TOPICS.values()]
     return any(topic.endswith(suffix) for suffix in suffixes)
 
 

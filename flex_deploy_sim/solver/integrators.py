@@ -455,7 +455,9 @@ class Stepper:
                 s = s_new
             if ok:
                 if level:
-                    s = replace(s, step_index=state.step_index + 1)
+                    # One step of dt, whatever the substeps: its count, and its end time
+                    # ``state.t + dt`` rather than the sum of the substeps' ``h``.
+                    s = replace(s, step_index=state.step_index + 1, t=state.t + dt)
                 return s, StepReport(True, state.t, dt, total_it, level, tuple(hist))
         return None, StepReport(False, state.t, dt, total_it, self.settings.max_step_cuts,
                                 tuple(hist), reason)

@@ -27,15 +27,26 @@ energy                 kinetic + strain + gravity-gradient potential [J]
 newton_iterations      Newton iterations of the step that produced the row
 step_cuts              step halvings of that step
 =====================  =====================================================================
+
+The run takes ``round(duration / dt)`` steps (``Simulation.steps_for``) and streams: each
+row goes to the CSV (and each sample to the MCAP) and into a ``RunSummary`` for the end
+summary, so memory stays flat however long the run. Rows and messages reach the files at
+least every ``FLUSH_PERIOD`` (1 s) of wall time. A file that cannot be created or written
+(an unwritable path, a full disk) stops the run with ``error: ...`` naming the file, the
+OS's reason and what the file keeps (the complete rows, the messages of the complete
+chunks: both readable), and exit code 1.
 """
 
 import csv
+import io
+import math
+import os
 import sys
 import time
 
 import numpy as np
 
-from flex_deploy_sim.errors import FlexDeployError
+from flex_deploy_sim.errors import FlexDeployError, RecordingError
 from flex_deploy_sim.simulation import Simulation
 from flex_deploy_sim.studies.common import add_scenario_arguments
 
@@ -89,76 +100,322 @@ class _Progress:
             self.bar.close()
 
 
-def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdout,
-              mcap_path=None, overwrite=False):
-    """Run a scenario to its end; write the CSV (and the MCAP); return ``(simulation, rows)``.
+def _nan_max(a, b):
+    """Return the larger of two floats, NaN if either is NaN (as ``numpy.max`` would)."""
+    if math.isnan(a) or math.isnan(b):
+        return math.nan
+    return a if a >= b else b
+
+
+def _nan_min(a, b):
+    """Return the smaller of two floats, NaN if either is NaN (as ``numpy.min`` would)."""
+    if math.isnan(a) or math.isnan(b):
+        return math.nan
+    return a if a <= b else b
+
+
+class RunSummary:
+    """What the end-of-run summary needs, kept as the rows go by (constant memory).
+
+    ``add(row)`` takes each CSV row (``csv_row``) in order. Attributes: ``rows`` (rows
+    seen), ``last`` (the last row), the hub angle's ``hub_min`` and ``hub_max`` [rad], the
+    peak ``|tip deflection|`` (``tip_peak`` [m], signed, at ``tip_peak_t`` [s]; None when
+    no tip deflection was finite), ``torque_peak`` (per hinge, peak ``|torque|`` [N m]),
+    ``hinge_error_max`` [rad], and ``newton_mean``, the mean Newton iterations of the rows
+    after the first. NaN propagates into the extremes as in numpy.
+    """
+
+    def __init__(self, n_hinges):
+        self.n_hinges = int(n_hinges)
+        n = self.n_hinges
+        self._torque = slice(3 + 2 * n, 3 + 3 * n)
+        self._hinge_error = 3 + 3 * n
+        self._tip = 4 + 3 * n
+        self._newton = len(csv_header(n)) - 2
+        self.rows = 0
+        self.last = None
+        self.hub_min = math.inf
+        self.hub_max = -math.inf
+        self.tip_peak = None
+        self.tip_peak_t = None
+        self._tip_abs = -math.inf
+        self._tip_finite = False
+        self.torque_peak = [-math.inf] * n
+        self.hinge_error_max = -math.inf
+        self._newton_sum = 0.0
+
+    def add(self, row):
+        """Take one CSV row (a sequence of numbers in ``csv_header`` order)."""
+        hub = float(row[1])
+        self.hub_min = _nan_min(self.hub_min, hub)
+        self.hub_max = _nan_max(self.hub_max, hub)
+        tip = float(row[self._tip])
+        if not math.isnan(tip):
+            self._tip_finite = self._tip_finite or math.isfinite(tip)
+            if abs(tip) > self._tip_abs:
+                self._tip_abs = abs(tip)
+                self.tip_peak, self.tip_peak_t = tip, float(row[0])
+        for j, tq in enumerate(row[self._torque]):
+            self.torque_peak[j] = _nan_max(self.torque_peak[j], abs(float(tq)))
+        self.hinge_error_max = _nan_max(self.hinge_error_max, float(row[self._hinge_error]))
+        if self.rows:
+            self._newton_sum += float(row[self._newton])
+        self.rows += 1
+        self.last = row
+
+    @property
+    def tip_finite(self):
+        """True when some row's tip deflection was finite."""
+        return self._tip_finite
+
+    @property
+    def newton_mean(self):
+        """Mean Newton iterations per row after the first (NaN with fewer than two rows)."""
+        return self._newton_sum / (self.rows - 1) if self.rows > 1 else math.nan
+
+    @classmethod
+    def of_rows(cls, n_hinges, rows):
+        """Return the summary of a list of rows."""
+        summary = cls(n_hinges)
+        for row in rows:
+            summary.add(row)
+        return summary
+
+
+def _os_reason(exc):
+    """Return the OS's reason of an OSError (``strerror``), or its text."""
+    return (getattr(exc, 'strerror', None) or str(exc)) or type(exc).__name__
+
+
+def _storage_error(message, exc):
+    """Return a RecordingError with ``message`` and the errno of ``exc``."""
+    err = RecordingError(message)
+    err.errno = getattr(exc, 'errno', None)
+    return err
+
+
+class CsvOutput:
+    """The CSV time history, written as it goes; a failed write keeps the complete rows.
+
+    Rows are buffered and written to the file (unbuffered, so straight to the OS) once 64 KiB
+    are buffered or ``flush_period`` wall seconds after the oldest buffered row. A write
+    that fails (a full disk, EFBIG) cuts the file back to its last complete row and raises
+    RecordingError naming the file, the OS's reason and the rows kept.
+
+    Args:
+        path: the CSV file (created or replaced).
+        header: the column names, written first.
+        flush_period: [wall s], see above; 0 writes by buffer size only.
+
+    Attributes:
+        rows: data rows in the file (after the header).
+    """
+
+    BLOCK = 64 * 1024
+
+    def __init__(self, path, header, flush_period=1.0):
+        self.path = str(path)
+        self.flush_period = float(flush_period)
+        self.rows = 0
+        try:
+            self._file = open(path, 'wb', buffering=0)
+        except OSError as exc:
+            raise _storage_error(f'cannot write the CSV file {self.path}: '
+                                 f'{_os_reason(exc)}', exc) from None
+        self._size = 0
+        self._buffer = io.StringIO()
+        self._writer = csv.writer(self._buffer)
+        self._buffered_rows = 0
+        self._since = None
+        self._writer.writerow(header)
+        self.flush()
+
+    def write(self, row):
+        """Add one row of numbers (written as ``repr`` of floats)."""
+        self._writer.writerow([repr(float(v)) for v in row])
+        self._buffered_rows += 1
+        now = time.monotonic()
+        if self._since is None:
+            self._since = now
+        if self._buffer.tell() >= self.BLOCK or (
+                self.flush_period and now - self._since >= self.flush_period):
+            self.flush()
+
+    def flush(self):
+        """Write the buffered rows to the file; raise RecordingError if that fails."""
+        data = self._buffer.getvalue().encode('utf-8')
+        self._buffer.seek(0)
+        self._buffer.truncate()
+        rows, self._buffered_rows, self._since = self._buffered_rows, 0, None
+        if not data:
+            return
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[self._file.write(view):]
+        except OSError as exc:
+            try:
+                self._file.truncate(self._size)     # no partial row at the end
+            except OSError:
+                pass
+            self._close_file()
+            raise _storage_error(
+                f'cannot write the CSV file {self.path}: {_os_reason(exc)}; the file keeps '
+                f'its first {self.rows} rows (of {self.rows + rows} computed)', exc) from None
+        self._size += len(data)
+        self.rows += rows
+
+    def _close_file(self):
+        try:
+            self._file.close()
+        except OSError:
+            pass
+
+    def close(self):
+        """Write what is buffered and close the file; raise RecordingError if that fails."""
+        if self._file.closed:
+            return
+        try:
+            self.flush()
+        finally:
+            self._close_file()
+
+
+#: Wall seconds after which the CSV rows and the MCAP messages are in the file at the latest.
+FLUSH_PERIOD = 1.0
+
+
+def stream_batch(scenario, overrides=None, csv_path=None, quiet=False, mcap_path=None,
+                 overwrite=False, on_row=None, flush_period=FLUSH_PERIOD):
+    """Run a scenario to its end, streaming rows to the CSV (and the MCAP); keep nothing else.
+
+    Memory stays flat however long the run: each sample goes to the files (and to
+    ``on_row(row)`` if given) and into a ``RunSummary``. Returns ``(simulation, summary)``.
 
     ``mcap_path``: record every sample to this MCAP file as ``sim_node`` would (its topics,
-    stamped with sim time), through ``flex_deploy_sim.ros.outputs`` (rclpy is imported only then);
-    an existing file there is kept and the run refused unless ``overwrite``.
+    stamped with sim time), through ``flex_deploy_sim.ros.outputs`` (rclpy is imported only
+    then); an existing file there is kept and the run refused unless ``overwrite``.
+    ``flush_period`` [wall s]: rows and messages reach the files at least this often.
 
     Raises:
         ScenarioError: the scenario or an override is invalid.
-        ConvergenceError: a step failed; the rows up to the last converged step have
-            been written to the CSV first.
+        ConvergenceError: a step failed; the rows and messages up to the last converged
+            step have been written first.
+        RecordingError: a file cannot be created or written (unwritable path, full disk);
+            the message names the file, the OS's reason and what the file keeps (the rows
+            and messages before the failure). The run stops there; both files are closed.
     """
     sim = Simulation(scenario, overrides)
-    header = csv_header(len(sim.model.hinges))
-    rows = []
-    progress = _Progress(sim.scenario.duration, not quiet)
+    n_hinges = len(sim.model.hinges)
+    summary = RunSummary(n_hinges)
     recording = None
     if mcap_path:
         from flex_deploy_sim.ros.outputs import BatchRecording
         recording = BatchRecording(sim, mcap_path, {'scenario_overrides': list(overrides or [])},
-                                   overwrite=overwrite)
-    handle = open(csv_path, 'w', newline='') if csv_path else None
-    writer = csv.writer(handle) if handle else None
-    if writer:
-        writer.writerow(header)
+                                   overwrite=overwrite, flush_period=flush_period)
+    try:
+        table = CsvOutput(csv_path, csv_header(n_hinges), flush_period) if csv_path else None
+    except RecordingError:
+        if recording is not None:       # created by this run, holding no sample: remove it
+            recording.close()
+            _remove(recording.path)
+        raise
+    progress = _Progress(sim.scenario.duration, not quiet)
 
     def on_sample(obs):
         row = csv_row(sim, obs)
-        rows.append(row)
-        if writer:
-            writer.writerow([repr(float(v)) for v in row])
-        if recording:
+        summary.add(row)
+        if on_row is not None:
+            on_row(row)
+        if table is not None:
+            table.write(row)
+        if recording is not None:
             recording.sample(obs)
         progress.update(obs.t)
 
+    failure = None
     try:
         sim.run(on_sample)
+    except BaseException as exc:
+        failure = exc
+        raise
     finally:
         progress.close()
-        if handle:
-            handle.close()
-        if recording:
-            recording.close()
+        _close_outputs(table, recording, failure)
+    return sim, summary
+
+
+def _remove(path):
+    try:
+        os.remove(path)
+    except (OSError, TypeError):
+        pass
+
+
+def _close_outputs(table, recording, failure):
+    """Close the CSV and the recording; raise what went wrong unless ``failure`` is raised.
+
+    A closing error while another exception (``failure``) propagates is added to it as a
+    note (``__notes__``), which the command prints too.
+    """
+    errors = []
+    if table is not None:
+        try:
+            table.close()
+        except RecordingError as exc:
+            errors.append(exc)
+    if recording is not None:
+        stopped = recording.error is not None
+        if not recording.close() and not (stopped and isinstance(failure, RecordingError)):
+            errors.append(RecordingError(recording.failure()))
+    if not errors:
+        return
+    if failure is None:
+        first = errors.pop(0)
+        for exc in errors:
+            first.add_note(str(exc))
+        raise first
+    for exc in errors:
+        if exc is not failure and str(exc) not in str(failure):
+            failure.add_note(str(exc))
+
+
+def run_batch(scenario, overrides=None, csv_path=None, quiet=False, out=sys.stdout,
+              mcap_path=None, overwrite=False):
+    """Run a scenario to its end like ``stream_batch``; return ``(simulation, rows)``.
+
+    ``rows``: every CSV row (``csv_row``) in a list, for callers that want the whole time
+    history in memory (studies, tests; it grows with the run). The batch command itself
+    keeps none (``stream_batch``). Raises as ``stream_batch`` does.
+    """
+    rows = []
+    sim, _ = stream_batch(scenario, overrides, csv_path, quiet, mcap_path, overwrite,
+                          on_row=rows.append)
     return sim, rows
 
 
-def _summary(sim, rows, wall, csv_path):
-    cols = csv_header(len(sim.model.hinges))
-    data = np.array(rows, dtype=float)
-    col = {c: data[:, i] for i, c in enumerate(cols)}
-    n_steps = sim.state.step_index
+def _summary(sim, summary, wall, csv_path):
+    """Return the end-of-run text of a ``RunSummary`` (or of a list of rows)."""
+    n_hinges = len(sim.model.hinges)
+    if not isinstance(summary, RunSummary):
+        summary = RunSummary.of_rows(n_hinges, summary)
+    cols = csv_header(n_hinges)
+    last = dict(zip(cols, summary.last))
     lines = [
         f'scenario {sim.scenario.name} ({sim.scenario.model}, {sim.scenario.solver.scheme}, '
-        f'dt = {sim.dt:g} s): {n_steps} steps to t = {sim.t:g} s in {wall:.2f} s wall '
+        f'dt = {sim.dt:g} s): {sim.n_steps} steps to t = {sim.t:g} s in {wall:.2f} s wall '
         f'({sim.t / max(wall, 1e-9):.1f}x real time)',
-        f'  final hub angle {col["hub_angle"][-1]:+.6f} rad; range '
-        f'[{col["hub_angle"].min():+.6f}, {col["hub_angle"].max():+.6f}] rad',
+        f'  final hub angle {last["hub_angle"]:+.6f} rad; range '
+        f'[{summary.hub_min:+.6f}, {summary.hub_max:+.6f}] rad',
     ]
-    if np.isfinite(col['tip_deflection']).any():
-        k = int(np.nanargmax(np.abs(col['tip_deflection'])))
-        lines.append(f'  peak |tip deflection| {col["tip_deflection"][k]:+.6g} m at '
-                     f't = {col["t"][k]:g} s')
-    for j in range(len(sim.model.hinges)):
-        tq = col[f'hinge_torque_{j + 1}']
-        lines.append(f'  hinge {j + 1}: final angle {col[f"hinge_{j + 1}"][-1]:.6f} rad, '
-                     f'peak |torque| {np.abs(tq).max():.6g} N m')
-    lines.append(f'  largest hinge error {col["hinge_error"].max():.3g} rad; Newton iterations '
-                 f'per sample mean {col["newton_iterations"][1:].mean():.2f}' if len(rows) > 1
-                 else '')
+    if summary.tip_finite:
+        lines.append(f'  peak |tip deflection| {summary.tip_peak:+.6g} m at '
+                     f't = {summary.tip_peak_t:g} s')
+    for j in range(n_hinges):
+        lines.append(f'  hinge {j + 1}: final angle {last[f"hinge_{j + 1}"]:.6f} rad, '
+                     f'peak |torque| {summary.torque_peak[j]:.6g} N m')
+    lines.append(f'  largest hinge error {summary.hinge_error_max:.3g} rad; Newton iterations '
+                 f'per sample mean {summary.newton_mean:.2f}' if summary.rows > 1 else '')
     if csv_path:
         lines.append(f'  CSV written to {csv_path}')
     return '\n'.join(line for line in lines if line)
@@ -167,13 +424,15 @@ def _summary(sim, rows, wall, csv_path):
 def _cmd_simulate(args):
     t0 = time.perf_counter()
     try:
-        sim, rows = run_batch(args.scenario, args.set, args.csv, args.quiet,
-                              mcap_path=args.mcap, overwrite=args.overwrite)
+        sim, summary = stream_batch(args.scenario, args.set, args.csv, args.quiet,
+                                    mcap_path=args.mcap, overwrite=args.overwrite)
     except FlexDeployError as exc:
         print(f'error: {exc}', file=sys.stderr)
+        for note in getattr(exc, '__notes__', ()):
+            print(f'error: {note}', file=sys.stderr)
         return 1
     if not args.quiet:
-        print(_summary(sim, rows, time.perf_counter() - t0, args.csv))
+        print(_summary(sim, summary, time.perf_counter() - t0, args.csv))
     return 0
 
 

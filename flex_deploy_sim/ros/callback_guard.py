@@ -1,0 +1,117 @@
+"""Keep ``sim_node`` alive through an unexpected exception in one of its callbacks.
+
+rclpy's executor re-raises an exception from a timer, service or parameter callback out of
+``spin_once``, which ends the node (with a traceback). :class:`CallbackGuard` wraps each such
+callback: an exception (``Exception``, not ``KeyboardInterrupt`` or ``SystemExit``) is
+logged as ``<callback>: <Type>: <message>`` without its traceback, the first time for each
+callback and then at most once per ``log_interval`` wall seconds with the number of repeats
+left out; it is kept for the diagnostic status (``active``, ``values``) until the same
+callback next returns normally; and the callback's ``on_error`` gives what the executor gets
+instead (a service's response with ``success = False``, a parameter result with
+``successful = False``).
+"""
+
+import functools
+import time
+
+#: Wall seconds between two log lines of the same failing callback.
+LOG_INTERVAL = 10.0
+
+
+class CallbackGuard:
+    """Wrap callbacks so that an exception is logged, counted and answered (module docstring).
+
+    Args:
+        logger: an object with ``error(text)`` (the node's rclpy logger).
+        log_interval: wall seconds between two log lines of one callback.
+        clock: wall seconds, monotonic (``time.monotonic``; tests pass their own).
+
+    Attributes:
+        counts: ``{callback name: exceptions caught}``.
+        last: ``{callback name: 'Type: message'}`` of the last exception of each callback
+            whose last call raised (removed when it next returns normally).
+        logged: ``{callback name: log lines written}``.
+        latest: ``'<name>: <Type>: <message>'`` of the latest exception caught, or None.
+    """
+
+    def __init__(self, logger, log_interval=LOG_INTERVAL, clock=time.monotonic):
+        self.logger = logger
+        self.log_interval = float(log_interval)
+        self.clock = clock
+        self.counts = {}
+        self.last = {}
+        self.logged = {}
+        self.latest = None
+        self._logged_at = {}
+        self._suppressed = {}
+
+    def wrap(self, name, callback, on_error=None):
+        """Return ``callback`` guarded under ``name``.
+
+        ``on_error(text, *args, **kwargs)`` (``text`` is ``'<name>: <Type>: <message>'``)
+        is called after a caught exception with the callback's arguments; its result is
+        returned in place of the callback's (None without ``on_error``). An exception of
+        ``on_error`` itself is logged the same way and None is returned.
+        """
+
+        @functools.wraps(callback)
+        def guarded(*args, **kwargs):
+            try:
+                result = callback(*args, **kwargs)
+            except Exception as exc:
+                text = self.caught(name, exc)
+                if on_error is None:
+                    return None
+                try:
+                    return on_error(text, *args, **kwargs)
+                except Exception as inner:
+                    self.caught(f'{name} (error handler)', inner)
+                    return None
+            self.last.pop(name, None)
+            return result
+
+        return guarded
+
+    def caught(self, name, exc):
+        """Count, remember and (rate-limited) log ``exc`` raised by callback ``name``.
+
+        Return ``'<name>: <Type>: <message>'``.
+        """
+        text = f'{name}: {describe(exc)}'
+        self.counts[name] = self.counts.get(name, 0) + 1
+        self.last[name] = describe(exc)
+        self.latest = text
+        now = self.clock()
+        at = self._logged_at.get(name)
+        if at is not None and now - at < self.log_interval:
+            self._suppressed[name] = self._suppressed.get(name, 0) + 1
+            return text
+        repeats = self._suppressed.pop(name, 0)
+        more = f' ({repeats} more since the last report)' if repeats else ''
+        self.logger.error(f'unexpected exception in {text}{more}; the node goes on')
+        self._logged_at[name] = now
+        self.logged[name] = self.logged.get(name, 0) + 1
+        return text
+
+    @property
+    def active(self):
+        """``'<name>: <Type>: <message>'`` of a callback whose last call raised, or None."""
+        for name, text in self.last.items():
+            return f'{name}: {text}'
+        return None
+
+    @property
+    def total(self):
+        """Exceptions caught so far, all callbacks together."""
+        return sum(self.counts.values())
+
+    def values(self):
+        """Return the diagnostic key-values: exceptions caught, the latest (or 'none')."""
+        return [('callback exceptions', self.total),
+                ('callback exception (latest)', self.latest or 'none')]
+
+
+def describe(exc):
+    """Return ``'<Type>: <message>'`` of an exception (the type alone when it has none)."""
+    message = str(exc)
+    return f'{type(exc).__name__}: {message}' if message else type(exc).__name__
