@@ -337,7 +337,8 @@ class ProjectedStepper(Stepper):
         data = dict(ev.data)
         data['rho'] = rho
         data['G'] = G
-        return Evaluation(r=w * seen, scale=ev.scale, data=data, at_floor=ev.at_floor)
+        return Evaluation(r=w * seen, scale=ev.scale, data=data, at_floor=ev.at_floor,
+                          floor=ev.floor)
 
     def _solve_projected(self, s0, ev, dt):
         """Return ``dchi`` of eq. 2.9 with the reduced tangent at ``ev``."""

@@ -56,7 +56,7 @@ from flex_deploy_sim.solver import predictors
 from flex_deploy_sim.solver.compiled import step_kernels
 from flex_deploy_sim.solver.compiled.path import CompiledPath, FAST_REASONS
 from flex_deploy_sim.solver.linear import half_bandwidth, lu_solver
-from flex_deploy_sim.solver.newton import Evaluation, newton_solve
+from flex_deploy_sim.solver.newton import Evaluation, FLOOR_REASON, newton_solve
 from flex_deploy_sim.solver.schemes import (midpoint_update, newmark_parameters,
                                             newmark_update, tangent_coefficients)
 from flex_deploy_sim.solver.state import _freeze, initial_state, State, StepReport
@@ -75,12 +75,48 @@ def residual_floor(model):
 
     The strains carry an error of order eps, so the internal forces one of eps * EA per node;
     a tolerance below it can never be met. (A floor a few times higher is caught by the
-    Newton loop's stall rule.) Zero for a rigid model or one without elements.
+    Newton loop's stall rule.) Zero for a rigid model or one without elements. The iterate's
+    own round-off is ``iterate_floor``.
     """
     if model.rigid or model.elements.size == 0:
         return 0.0
     c_max = float(np.max(np.asarray(model.ref.C_N)))
     return 16.0 * np.finfo(float).eps * c_max * np.sqrt(model.elements.shape[0])
+
+
+def iterate_floor_weights(model):
+    """Return ``(m_abs, j_abs)``, the model's weights in ``iterate_floor``.
+
+    ``m_abs`` (P,) [kg]: per node, the column sum of the absolute translational mass matrix;
+    ``j_abs`` [kg m^2]: the sum of the nodes' rotary inertia norms (Frobenius).
+    """
+    m_abs = np.asarray(abs(model.mass_nodes).sum(axis=0), dtype=float).ravel()
+    j_abs = float(np.sum(np.linalg.norm(model.J_nodes, axis=(1, 2))))
+    return m_abs, j_abs
+
+
+def iterate_floor(weights, L, x, c_M):
+    """Return the round-off floor the iterate itself sets on the weighted residual [N].
+
+    The unknowns are known to their last bit only: a node at ``x_p`` to ``eps |x_p|``, a
+    rotation to ``eps``. Through the step's inertia (``c_M = d a / d x``,
+    ``tangent_coefficients``) that is a residual of up to ``eps c_M (sum_p m_p |x_p| +
+    sum_p |J_p| / L)`` (moments weighted by 1/L, as the residual is) that no update can
+    remove: an update below the last bit leaves the iterate as it was. It grows as 1/dt^2
+    and with the distance from the origin of N (in orbit the centre of mass, not the hub),
+    and it can exceed ``residual_tol`` times the force scale of a free-floating rigid model
+    (its floor ``1e-9 M L / dt^2``) many times over: rigid orbit runs stalled at 1e-10
+    without it (issue 12). An upper estimate (the stalls measured 8e-4 to 0.21 of it), so
+    the Newton loop's stall rule uses it (``Evaluation.floor``) and the force scale does not.
+
+    Args:
+        weights: ``iterate_floor_weights(model)``.
+        L: the characteristic length [m]; x: node positions (P, 3) [m];
+        c_M: the inertia factor of the tangent [1/s^2].
+    """
+    m_abs, j_abs = weights
+    r_abs = np.sqrt(np.einsum('pi,pi->p', x, x))
+    return float(np.finfo(float).eps * c_M * (m_abs @ r_abs + j_abs / L))
 
 
 def _dof_weights(model, rotation_weight):
@@ -105,7 +141,8 @@ class Stepper:
         rot_free, tr_free: per node (P,), whether its rotation / translation is unknown.
         L: the characteristic length [m]; res_weights, inc_weights: per free dof, the
             residual's and the increment's weights (moments / L, rotations * L).
-        floor: the residual's round-off floor (``residual_floor``).
+        floor: the residual's round-off floor (``residual_floor``); floor_weights: the
+            model's weights in the iterate's (``iterate_floor``).
         compiled: True when steps run on the compiled path (``compiled_path``).
         n_factorisations: tangent factorisations since the last ``reset``.
     """
@@ -130,6 +167,7 @@ class Stepper:
         self.L = max(model.L_char, 1e-12)
         self.res_weights = _dof_weights(model, 1.0 / self.L)
         self.floor = residual_floor(model)
+        self.floor_weights = iterate_floor_weights(model)
         self.inc_weights = _dof_weights(model, self.L)
         if compiled is None:
             compiled = step_kernels is not None
@@ -220,9 +258,11 @@ class Stepper:
         r = parts[0]
         scale, at_floor = self._residual_scale(parts, (f_in, f_int, f_ext),
                                                (m_in, m_int, m_ext), dt)
+        c_M = tangent_coefficients(self.newmark, dt)[1]
         data = dict(x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, arm=arm, r_x=r_x, r_m=r_m, m_in=m_in,
                     x_arm=x_arm, strains=strains1, R_master=R1m, pseudo=pseudo)
-        return Evaluation(r=r, scale=float(scale), data=data, at_floor=at_floor)
+        return Evaluation(r=r, scale=float(scale), data=data, at_floor=at_floor,
+                          floor=iterate_floor(self.floor_weights, self.L, x1, c_M))
 
     def _residual_scale(self, parts, forces, moments, dt):
         """Return ``(scale, at_floor)``: what the residual's norm is compared with, over tol.
@@ -434,7 +474,7 @@ class Stepper:
         s_new, res = self._try(state, dt, inputs)
         if s_new is not None:
             return s_new, StepReport(True, state.t, dt, res.iterations, 0,
-                                     (res.residual_norms,))
+                                     (res.residual_norms,), at_floor=res.reason == FLOOR_REASON)
         total_it = res.iterations
         hist = [res.residual_norms]
         reason = res.reason
@@ -444,6 +484,7 @@ class Stepper:
             s = state
             ok = True
             hist = []
+            at_floor = False
             for _ in range(n_sub):
                 s_new, res = self._try(s, h, inputs)
                 total_it += res.iterations
@@ -452,12 +493,14 @@ class Stepper:
                     ok = False
                     reason = res.reason
                     break
+                at_floor = at_floor or res.reason == FLOOR_REASON
                 s = s_new
             if ok:
                 if level:
                     # One step of dt, whatever the substeps: its count, and its end time
                     # ``state.t + dt`` rather than the sum of the substeps' ``h``.
                     s = replace(s, step_index=state.step_index + 1, t=state.t + dt)
-                return s, StepReport(True, state.t, dt, total_it, level, tuple(hist))
+                return s, StepReport(True, state.t, dt, total_it, level, tuple(hist),
+                                     at_floor=at_floor)
         return None, StepReport(False, state.t, dt, total_it, self.settings.max_step_cuts,
                                 tuple(hist), reason)

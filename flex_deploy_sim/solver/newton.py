@@ -6,10 +6,12 @@ of ``z - z_n``, for the report's relative increment test, Part II section 3.1:
 ``||dq_i|| / ||q_i - q_n|| < Lambda``).
 
 A residual that stops decreasing (by less than half in one iteration) while within
-``STALL_FACTOR`` (100) of the tolerance has reached the round-off floor of the arithmetic and
-counts as converged; so does one whose last update no longer changed the iterate (an update
-below 1e-12 of the step's motion) while the residual is below ``FLOOR_LIMIT`` (1e-6) of the
-force scale. Anywhere else, stalling is a failure.
+``STALL_FACTOR`` (100) of the tolerance, or of the round-off floor the iterate itself sets
+(the evaluation's ``floor``: its positions are known to their last bit only), has reached
+the round-off floor of the arithmetic and counts as converged; so does one whose last update
+no longer changed the iterate (an update below 1e-12 of the step's motion) while the
+residual is below ``FLOOR_LIMIT`` (1e-6) of the force scale. Anywhere else, stalling is a
+failure.
 
 A tolerance below that floor (the evaluation's ``at_floor``: the force scale was raised so
 that the tolerance is the round-off) can no longer be told by the residual, so there the
@@ -19,7 +21,8 @@ residual_tol`` is required; the predictor itself may pass. Why: a good predictor
 first iterate under the floor while it is still off by far more than round-off, and steps
 accepted there lose momentum at that level (1.9e-9 of the hub's peak spin momentum over
 40 s of a free-hub Case 1 at ``residual_tol`` 1e-12, where the tests allow 1e-9; 1.1e-13
-with this rule).
+with this rule). A step accepted there is reported as converged at the round-off floor
+(``FLOOR_REASON``), as one accepted by the stall rule is.
 """
 
 from dataclasses import dataclass
@@ -31,6 +34,9 @@ STALL_FACTOR = 100.0
 # ... and one whose iterate no longer changes, if the residual is below this fraction of
 # the force scale.
 FLOOR_LIMIT = 1e-6
+# The reason of a solve accepted at the round-off floor (by the stall rule, or below a
+# tolerance that round-off had raised: ``Evaluation.at_floor``).
+FLOOR_REASON = 'residual at the round-off floor'
 # A kept (stale) tangent must reduce the residual at least by this factor per iteration.
 CONTRACTION = 0.3
 
@@ -52,12 +58,15 @@ class Evaluation:
         scale: the force scale the residual is compared with (same units as ``r``).
         data: whatever the caller needs to keep from the evaluation.
         at_floor: the scale was raised to the round-off floor (module docstring).
+        floor: the residual's round-off floor set by the iterate itself (same units as
+            ``r``), an upper estimate for the stall rule (module docstring).
     """
 
     r: np.ndarray
     scale: float
     data: object = None
     at_floor: bool = False
+    floor: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -118,16 +127,17 @@ def newton_solve(evaluate, solve, apply, distance, z0, test='residual', residual
         if rn <= residual_tol * ev.scale and (
                 not ev.at_floor or it == 0 or inc_hist[-1] ** 2 <= residual_tol):
             return NewtonResult(z, ev, True, it, tuple(res_hist), tuple(inc_hist),
-                                'residual below tolerance')
+                                FLOOR_REASON if ev.at_floor else 'residual below tolerance')
         # Round-off floor: an iteration that no longer reduces a residual already within
-        # STALL_FACTOR of the tolerance has reached the precision of the arithmetic.
+        # STALL_FACTOR of the tolerance (or of the iterate's floor) has reached the
+        # precision of the arithmetic.
         # So has one whose last update was below round-off relative to the step's motion
         # (the iterate no longer changes), provided the residual is small (FLOOR_LIMIT).
         if it > 0 and rn >= 0.5 * res_hist[-2] and (
-                rn <= STALL_FACTOR * residual_tol * ev.scale
+                rn <= STALL_FACTOR * max(residual_tol * ev.scale, ev.floor)
                 or (inc_hist[-1] < 1e-12 and rn <= FLOOR_LIMIT * ev.scale)):
             return NewtonResult(z, ev, True, it, tuple(res_hist), tuple(inc_hist),
-                                'residual at the round-off floor')
+                                FLOOR_REASON)
         if it == max_iterations:
             break
         if solve_fresh is None:

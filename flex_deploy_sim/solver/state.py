@@ -87,6 +87,11 @@ class StepReport:
         step_cuts: number of halvings used (0 = the step went through at once).
         residual_norms: residual history of the last attempt of every substep.
         reason: a short explanation when not converged.
+        at_floor: True when the step (one of its substeps) converged at the round-off floor
+            (``newton.FLOOR_REASON``): its residual stopped falling near the round-off of
+            the strains, the node sums or the iterate itself (``integrators.residual_floor``,
+            ``iterate_floor``), or met a tolerance that round-off had raised; it is as low as
+            round-off allows, not necessarily ``residual_tol`` times the force scale.
     """
 
     converged: bool
@@ -96,6 +101,7 @@ class StepReport:
     step_cuts: int
     residual_norms: tuple
     reason: str = ''
+    at_floor: bool = False
 
 
 def _initial_kinematics(model, maps, R, omega_N, dd, Wc):

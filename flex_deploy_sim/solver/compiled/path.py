@@ -19,11 +19,11 @@ from flex_deploy_sim.fem import dynamics as dyn
 from flex_deploy_sim.solver.compiled import step_kernels
 from flex_deploy_sim.solver.compiled.compiled_model import CompiledModel
 from flex_deploy_sim.solver.linear import half_bandwidth
-from flex_deploy_sim.solver.newton import NewtonResult
+from flex_deploy_sim.solver.newton import FLOOR_REASON, NewtonResult
 from flex_deploy_sim.solver.state import State
 
 # The texts of the compiled step's reason codes (``step_kernels``), as ``newton`` words them.
-FAST_REASONS = ('residual below tolerance', 'residual at the round-off floor',
+FAST_REASONS = ('residual below tolerance', FLOOR_REASON,
                 'increment below Lambda', 'non-finite residual', 'non-finite increment',
                 'no convergence in {} iterations')
 
@@ -83,6 +83,8 @@ def build_compiled_model(stepper):
         load_force=np.array([ld[2] for ld in loads], dtype=float).reshape(-1, 3),
         load_moment=np.array([ld[3] for ld in loads], dtype=float).reshape(-1, 3),
         L=float(stepper.L), total_mass=float(model.total_mass), floor=float(stepper.floor),
+        floor_m_abs=c(stepper.floor_weights[0], dtype=float),
+        floor_j_abs=float(stepper.floor_weights[1]),
         residual_tol=float(st.residual_tol), increment_tol=float(st.increment_tol),
         increment_test=st.convergence == 'increment',
         max_iterations=int(st.max_iterations),

@@ -188,7 +188,7 @@ def _make_work(P, n_el, n_gp, n_free):
             np.empty((P, 3)),                                  # 12: x_arm
             np.zeros((n_el, n_gp, 3)), np.zeros((n_el, n_gp, 3)),  # 13, 14: Gamma1, K1
             np.empty(n_free),                                  # 15: r
-            np.empty(3),                                       # 16: [norm r, scale, at floor]
+            np.empty(4),                        # 16: [norm r, scale, at floor, iterate floor]
             # 17-20: per element and Gauss point, the end rotation and x', the force
             # geometry's (the end's for the trapezoidal rule); 21, 22: the nodes' midpoint
             # rotations and their rotation over the step (the closed-form tangent's).
@@ -448,9 +448,19 @@ def _evaluate(mc, s0, step, wk, tmp):
             terms = max(terms, math.sqrt(ss))
     tol = mc.residual_tol
     roundoff = 4.0 * EPS * math.sqrt(max(r.shape[0], 1)) * math.sqrt(phys)
+    # The iterate's own round-off (integrators.iterate_floor), through c_M = d a / d x.
+    if trap:
+        beta, _, alpha_m, alpha_f = mc.newmark
+        c_M = (1.0 - alpha_m) / ((1.0 - alpha_f) * beta * dt * dt)
+    else:
+        c_M = 2.0 / (dt * dt)
+    m_x = 0.0
+    for p in range(P):
+        m_x += mc.floor_m_abs[p] * math.sqrt(x1[p, 0] ** 2 + x1[p, 1] ** 2 + x1[p, 2] ** 2)
     norms[0] = rn
     norms[1] = max(terms, (mc.floor + roundoff) / tol)
     norms[2] = 1.0 if (mc.floor + roundoff) / tol > terms else 0.0
+    norms[3] = EPS * c_M * (m_x + mc.floor_j_abs / mc.L)
 
 
 @njit(cache=True)
@@ -1157,9 +1167,11 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
             return _result(mc, np.int64(FAIL_NONFINITE_RESIDUAL), it, n_fresh, wk, R0)
         if rn <= mc.residual_tol * scale and (
                 wk[16][2] == 0.0 or it == 0 or ratio_last * ratio_last <= mc.residual_tol):
-            return _result(mc, np.int64(CONVERGED_RESIDUAL), it, n_fresh, wk, R0)
+            # Below a tolerance that round-off raised: converged at the floor.
+            code = CONVERGED_RESIDUAL if wk[16][2] == 0.0 else CONVERGED_FLOOR
+            return _result(mc, np.int64(code), it, n_fresh, wk, R0)
         if it > 0 and rn >= 0.5 * hist[n_hist - 2] and (
-                rn <= STALL_FACTOR * mc.residual_tol * scale
+                rn <= STALL_FACTOR * max(mc.residual_tol * scale, wk[16][3])
                 or (ratio_last < 1e-12 and rn <= FLOOR_LIMIT * scale)):
             return _result(mc, np.int64(CONVERGED_FLOOR), it, n_fresh, wk, R0)
         if it == mc.max_iterations:
