@@ -157,19 +157,26 @@ def _write_md(path, scenario, sim, quick, kp, kd, sums, refined):
 
 
 def _figure(path, runs):
-    plt, fig, axes = panel_grid(4, (4.6, 2.6), (0.4, 0.6))
-    panels = (('hub_angle', 'hub angle [rad]'), ('torque_z', 'hub torque [N m]'),
-              ('tip_deflection', 'tip deflection [m]'), ('hinge_torque', 'hinge torque [N m]'))
-    for ax, (key, label) in zip(axes.flat, panels):
+    plt, fig, axes = panel_grid(5, (4.6, 2.6), (0.4, 0.6))
+    colours = {('elastic', 'open'): 'C0', ('elastic', 'held'): 'C1',
+               ('rigid', 'open'): 'C2', ('rigid', 'held'): 'C3'}
+    panels = (('hub_angle', 'hub angle [rad]', None, 1.0),
+              ('hub_angle', 'held hub angle [mrad]', 'held', 1e3),
+              ('torque_z', 'hub torque [N m]', 'held', 1.0),
+              ('tip_deflection', 'tip deflection [m]', None, 1.0),
+              ('hinge_torque', 'hinge torque [N m]', None, 1.0))
+    for ax, (key, label, only, scale) in zip(axes.flat, panels):
         for (model, loop), series in runs.items():
-            if key == 'torque_z' and loop == 'open':
+            if only is not None and loop != only:
                 continue
-            ax.plot(series['t'], series[key], lw=1.0,
+            ax.plot(series['t'], scale * series[key], lw=1.0, color=colours[model, loop],
                     ls='-' if model == 'elastic' else '--', label=f'{model}, {loop}')
         ax.set_xlabel('t [s]')
         ax.set_ylabel(label)
         ax.grid(True, lw=0.3)
     axes.flat[0].legend(fontsize=7)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
     fig.suptitle('Attitude hold during the deployment (study hold)', fontsize=10)
     fig.tight_layout()
     save_small_png(fig, path)
