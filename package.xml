@@ -40,6 +40,8 @@
   <!-- Optional, no rosdep key (pip install threadpoolctl): caps BLAS at one thread for the
        small dense factorisations; without it set OPENBLAS_NUM_THREADS=1 (README). -->
 
+  <!-- ament_flake8's configuration is what setup.cfg mirrors (test/test_lint.py) -->
+  <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-flake8-docstrings</test_depend>

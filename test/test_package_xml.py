@@ -26,8 +26,10 @@ OPTIONAL = {'threadpoolctl', 'tqdm', 'distributed'}
 #: The linters the lint test runs (setup.cfg) and their keys.
 LINT_KEYS = {'python3-flake8', 'python3-flake8-docstrings', 'python3-flake8-quotes',
              'python3-flake8-import-order', 'python3-pep8-naming'}
-#: ROS 2 Jazzy packages (jazzy/distribution.yaml) the code may import.
-ROS_PACKAGES = {'rclpy', 'builtin_interfaces', 'rcl_interfaces', 'std_msgs', 'geometry_msgs',
+#: ROS 2 Jazzy packages (jazzy/distribution.yaml) the code may import, and ament_flake8
+#: (ament_lint repository), whose configuration setup.cfg mirrors.
+ROS_PACKAGES = {'ament_flake8', 'rclpy', 'builtin_interfaces', 'rcl_interfaces', 'std_msgs',
+                'geometry_msgs',
                 'sensor_msgs', 'nav_msgs', 'trajectory_msgs', 'visualization_msgs',
                 'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs', 'ament_index_python'}
 LOCAL = {'flex_deploy_sim', 'references', 'ros_harness', 'fault_harness', 'test_package',
