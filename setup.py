@@ -43,6 +43,7 @@ setup(
             'sim_node = flex_deploy_sim.ros.sim_node:main',
             'attitude_hold = flex_deploy_sim.ros.attitude_hold:main',
             'replay = flex_deploy_sim.ros.replay:main',
+            'warm_up = flex_deploy_sim.studies.warm_up:main',
         ],
     },
 )

@@ -8,6 +8,13 @@ with ``enabled`` False the numpy reference versions serve everywhere.
 The compiled functions are cached on disk in ``cache.cache_dir()``, a directory named after a
 digest of their sources (that module says why).
 
+Compiling them (the first run of an install, or after an update of their sources) takes a
+while, so the moment it starts, before the first function is compiled, one line says so
+(``compile_notice``): on the process's stderr, or to the callback that
+``set_compile_notice`` installs (the ROS node passes its logger's ``info``, so the physics
+layers need no rclpy). ``python -m flex_deploy_sim warm_up`` (``ros2 run flex_deploy_sim
+warm_up``) compiles everything at set-up time instead.
+
 ``limit_blas_threads()`` caps BLAS at ``FLEX_DEPLOY_SIM_BLAS_THREADS`` threads (default 1;
 0 leaves BLAS alone). The solver's dense factorisations are small (up to a few hundred
 unknowns), where threads only cost: on the project's 2-core machine an LU of 198 unknowns
@@ -20,6 +27,7 @@ does the same.
 import importlib
 import importlib.util
 import os
+import sys
 
 try:
     from threadpoolctl import threadpool_limits
@@ -29,6 +37,39 @@ except ImportError:  # optional (module docstring)
 enabled = (not os.environ.get('FLEX_DEPLOY_SIM_NO_JIT')
            and importlib.util.find_spec('numba') is not None)
 _STALE_REMOVED = []
+
+# The cold compilation of what a first run of the default scenario compiles (the full
+# model's step and the element kernels), on the project's 2-core machine [s]
+# (bench/bench_compile.py: 78 and 82 s in two runs; everything ``warm_up`` compiles takes
+# longer).
+COMPILE_SECONDS = 80
+_NOTICE = {'callback': None, 'given': False}
+
+
+def set_compile_notice(callback):
+    """Send the compilation notice (``compile_notice``) to ``callback(text)`` from now on.
+
+    None restores the default, a line on the process's stderr. The notice is given once per
+    process, when the first of the package's functions starts compiling (a cold cache).
+    """
+    _NOTICE['callback'] = callback
+
+
+def compile_notice(cache_dir):
+    """Give the one-line compilation notice, once per process; ``cache_dir`` is where to."""
+    if _NOTICE['given']:
+        return
+    _NOTICE['given'] = True
+    text = (f'flex_deploy_sim: compiling the numba kernels for this install (first run '
+            f'only, about {COMPILE_SECONDS} s on a 2-core machine; `warm_up` does it ahead); '
+            f'cached afterwards in {cache_dir}')
+    callback = _NOTICE['callback']
+    if callback is not None:
+        callback(text)
+    else:
+        # The real stderr: the notice is for whoever waits at the terminal (and pytest's
+        # capsys, which replaces sys.stderr, keeps the outputs that tests check).
+        print(text, file=sys.__stderr__ or sys.stderr, flush=True)
 
 
 def load(module_name):

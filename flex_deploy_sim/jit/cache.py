@@ -9,6 +9,11 @@ which caches into a directory named after a digest of all of them (``cache_dir``
 change to any of them compiles afresh. Directories of other digests are removed when the
 package's modules are imported (``remove_stale``).
 
+A listener of numba's compile events (``numba.core.event``, which fire only when a function
+is compiled, not when it is loaded from the cache) gives the package's compilation notice
+when the first of its functions starts compiling (``flex_deploy_sim.jit.compile_notice``)
+and counts the package's compilations (``COMPILED``: one entry per function and signature).
+
 Importing this module raises ImportError when numba is not installed.
 """
 
@@ -18,6 +23,9 @@ from pathlib import Path
 import shutil
 
 import numba
+from numba.core import event
+
+from flex_deploy_sim import jit
 
 _JIT_SOURCES = ('fem/_kernels.py', 'solver/compiled/step_kernels.py',
                 'solver/compiled/compiled_model.py')
@@ -52,6 +60,26 @@ def cache_dir(digest=None):
 
 
 CACHE_DIR = cache_dir()
+# The package's functions compiled in this process (qualified names), in order.
+COMPILED = []
+
+
+class _CompileWatch(event.Listener):
+    """Notice and count the compilations of the package's functions (module docstring)."""
+
+    def on_start(self, ev):
+        """Note a compilation that starts, if it is of one of the package's functions."""
+        fn = getattr(ev.data.get('dispatcher'), 'py_func', None)
+        module = getattr(fn, '__module__', '') or ''
+        if module.startswith('flex_deploy_sim.'):
+            jit.compile_notice(CACHE_DIR)
+            COMPILED.append(f'{module}.{fn.__qualname__}')
+
+    def on_end(self, ev):
+        """Nothing to do when a compilation ends."""
+
+
+event.register('numba:compile', _CompileWatch())
 
 
 def njit(**options):
@@ -59,8 +87,12 @@ def njit(**options):
 
     numba picks a function's cache location when it is decorated, from
     ``numba.config.CACHE_DIR``: it is set for that moment only, so other numba code in the
-    process keeps its own cache.
+    process keeps its own cache. ``no_cfunc_wrapper`` defaults to True: the package never
+    passes a compiled function as a value, and numba would compile a C-callable wrapper of
+    every function for that.
     """
+    options.setdefault('no_cfunc_wrapper', True)
+
     def decorate(fn):
         previous = numba.config.CACHE_DIR
         numba.config.CACHE_DIR = str(CACHE_DIR)

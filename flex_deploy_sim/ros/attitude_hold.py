@@ -205,13 +205,16 @@ def main(argv=None):
     """Run ``attitude_hold`` until Ctrl-C (exit code 0), or exit 1 on a bad parameter."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    import argparse
+    from rclpy.utilities import remove_ros_args
     argv = sys.argv[1:] if argv is None else list(argv)
-    if '--help' in argv or '-h' in argv:
-        print(__doc__.split('\n\n')[1])
-        print('parameters:')
-        for name, (default, text) in PARAMETERS.items():
-            print(f'  {name:16s} {text} [{default}]')
-        return EXIT_OK
+    epilog = 'parameters (--ros-args -p NAME:=VALUE):\n' + '\n'.join(
+        f'  {name:16s} {text} [{default}]' for name, (default, text) in PARAMETERS.items())
+    argparse.ArgumentParser(
+        prog=NODE_NAME, description='PID attitude hold of the simulated hub: subscribes to '
+        'the hub odometry, publishes the hub wrench (sim time).', epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(
+            remove_ros_args([NODE_NAME] + argv)[1:])
     context = rclpy.Context()
     rclpy.init(args=[NODE_NAME] + with_sim_time_default(argv), context=context)
     node = None

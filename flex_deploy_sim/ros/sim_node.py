@@ -45,6 +45,7 @@ from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import SetBool, Trigger
 
+from flex_deploy_sim import jit
 from flex_deploy_sim.errors import CommandError, FlexDeployError
 from flex_deploy_sim.fem.modes import check_modes_memory
 from flex_deploy_sim.recording.recorder import McapRecorder
@@ -120,6 +121,8 @@ class SimNode(Node):
         self.guard = CallbackGuard(self.get_logger())
         self.cfg = node_parameters.declare_parameters(self)
         cfg = self.cfg
+        # A cold kernel cache compiles for a minute: say so at once, in the node's log.
+        jit.set_compile_notice(self.get_logger().info)
         self.sim = Simulation(cfg['scenario'], cfg['scenario_overrides'] or None)
         if not self.sim.reduced:
             # The modal outputs' dense analysis: refuse a model too large for it now, not

@@ -15,6 +15,8 @@ Sub-commands:
 - ``plot RUN``: one figure of a run's CSV or MCAP (:mod:`flex_deploy_sim.studies.plot`).
 - ``sweep SCENARIO --vary KEY=V1,V2,...``: runs of the product of values, locally or on
   Dask (:mod:`flex_deploy_sim.studies.sweep`).
+- ``warm_up``: compile the numba kernels now, once per install
+  (:mod:`flex_deploy_sim.studies.warm_up`).
 
 Each sub-command parser sets ``func``, called with the parsed arguments; its return value is
 the exit code.
@@ -32,6 +34,7 @@ from flex_deploy_sim.studies import part1
 from flex_deploy_sim.studies import part2
 from flex_deploy_sim.studies import plot
 from flex_deploy_sim.studies import sweep
+from flex_deploy_sim.studies import warm_up
 
 
 def _cmd_info(args):
@@ -131,6 +134,7 @@ def build_parser():
     modes_command.add_parser(subparsers)
     plot.add_parser(subparsers)
     sweep.add_parser(subparsers)
+    warm_up.add_parser(subparsers)
     study = subparsers.add_parser('study', help="the seed report's studies, with figures")
     studies = study.add_subparsers(dest='study', metavar='STUDY')
     studies.required = True
