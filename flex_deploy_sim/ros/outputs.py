@@ -197,6 +197,8 @@ class Outputs:
                  publishers=None, recorder=None, n_modes=4, recompute_angle=0.05):
         self.sim = sim
         self.frame_id = frame_id
+        #: The diagnostic status name, ``'<node name>: solver'`` (the node sets its own).
+        self.diagnostic_name = messages.DIAGNOSTIC_NAME
         self.hub_frame_id = hub_frame_id
         self.names = dict(names) if names else topic_names()
         self.publishers = dict(publishers or {})
@@ -272,8 +274,7 @@ class Outputs:
         """
         values = list(values) + self.modal.diagnostic_values(self.sim) + self.recording_values()
         return self.emit('diagnostics', messages.diagnostic_array(
-            ns, level, message, values, getattr(self, 'diagnostic_name',
-                                                messages.DIAGNOSTIC_NAME)), ns)
+            ns, level, message, values, self.diagnostic_name), ns)
 
     def publish_event(self, text, ns):
         """Publish and record an event of the run (``'reset'``) at ``ns`` [ns]."""
