@@ -19,6 +19,7 @@ Run from the checkout: ``.venv/bin/python bench/bench_node.py [--steps N] [--dur
 import argparse
 import os
 from pathlib import Path
+import subprocess
 import sys
 import tempfile
 import time
@@ -31,7 +32,6 @@ import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
 
 from flex_deploy_sim.fem.modes import compute_modes  # noqa: E402
 from flex_deploy_sim.recording.recorder import McapRecorder  # noqa: E402
@@ -44,34 +44,46 @@ SCENARIO = 'case1_2bar_L1_iratio5'
 DOMAIN_ID = 99
 
 
-def _build_sample(out, sim, obs, ns):
-    """Return the messages of one sample as ``[(key, msg)]`` (what ``Outputs`` builds)."""
-    view = messages.world_view(obs, out.mean_motion)
-    freqs, amps = out.modal.update(sim, obs.hinge_angles)
-    values = outputs.solver_values(obs, obs.angular_momentum_N)
-    return [
-        ('clock', messages.clock(ns)),
-        ('odometry', messages.odometry(view, ns, 'world', 'hub')),
-        ('poses', messages.pose_array(view, ns, 'world')),
-        ('joint_states', messages.joint_state(out.hinge_names, obs, ns)),
-        ('modal_amplitudes', messages.labelled_array(amps)),
-        ('modal_frequencies', messages.labelled_array(freqs)),
-        ('markers', messages.markers(view, ns, 'world', out.bar_slices, out.hub_size,
-                                     out.line_width)),
-        ('diagnostics', messages.diagnostic_array(ns, 'ok', 'running', values)),
-    ]
+class _Timed:
+    """Wrap ``obj.name`` so that the wall time spent in it adds up in ``totals[label]``."""
+
+    def __init__(self, totals, label, obj, name):
+        self.totals, self.label = totals, label
+        self.inner = getattr(obj, name)
+        setattr(obj, name, self)
+
+    def __call__(self, *args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return self.inner(*args, **kwargs)
+        finally:
+            self.totals[self.label] += time.perf_counter() - t
 
 
-def bench_parts(steps, tmp):
-    """Time the solver step and each part of the node's per-sample work; return a dict."""
+def bench_parts(steps, tmp, templates=True):
+    """Time the solver and each part of the node's work per published sample; return a dict.
+
+    The node's path itself (``Outputs.publish_clock`` and ``publish_sample``, with real
+    publishers, one subscriber per topic and an MCAP recording) over ``steps`` stored steps
+    of the default scenario, its parts timed where they are called: the modal tracker, the
+    serialization (``templates``: through templates, or message objects), the publishers'
+    ``publish``, the recorder's ``write``. ``rest``: the remainder (the world view, the
+    dictionaries, the bookkeeping).
+    """
     sim = Simulation(SCENARIO)
     sim.step()                            # load (or compile) the kernels, untimed
     sim.reset()
-    observations = []
-    t0 = time.perf_counter()
+    states = []
+    advance = observe = 0.0
     for _ in range(steps):
-        observations.append((sim.step(), sim.state))
-    solver = (time.perf_counter() - t0) / steps
+        t = time.perf_counter()
+        sim.advance()
+        t1 = time.perf_counter()
+        obs = sim.observe()
+        t2 = time.perf_counter()
+        advance += t1 - t
+        observe += t2 - t1
+        states.append((obs, sim.state))
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=DOMAIN_ID)
@@ -92,49 +104,85 @@ def bench_parts(steps, tmp):
     while (any(p.get_subscription_count() == 0 for p in publishers.values())
            and time.monotonic() < deadline):
         executor.spin_once(timeout_sec=0.05)
-    recorder = McapRecorder(Path(tmp) / 'bench.mcap')
-    out = outputs.Outputs(sim, recorder=recorder)
-
-    timing = {'build': 0.0, 'serialize': 0.0, 'publish': 0.0, 'record': 0.0}
-    out.modal.update(sim, observations[0][0].hinge_angles)       # warm-up
-    t = time.perf_counter()
+    recorder = McapRecorder(Path(tmp) / f'bench_{int(templates)}.mcap')
+    out = outputs.Outputs(sim, publishers=publishers, recorder=recorder, templates=templates)
+    timing = dict.fromkeys(('modal', 'serialize', 'publish', 'record'), 0.0)
+    _Timed(timing, 'modal', out.modal, 'update')
+    if templates:
+        _Timed(timing, 'serialize', out.templates, 'serialize')
+    else:
+        timed = _Timed(timing, 'serialize', outputs, 'serialize_message')
+    for publisher in publishers.values():
+        _Timed(timing, 'publish', publisher, 'publish')
+    _Timed(timing, 'record', recorder, 'write')
+    modes_t = time.perf_counter()
     for _ in range(5):
-        compute_modes(sim.model, sim.state, sim.inputs, out.modal.n_modes)
-    modes = (time.perf_counter() - t) / 5
-    for obs, state in observations:
+        compute_modes(sim.model, states[0][1], sim.inputs, out.modal.n_modes)
+    modes = (time.perf_counter() - modes_t) / 5
+    # The first sample makes the templates (and a basis): untimed, as a node's first.
+    sim.state = states[0][1]
+    out.publish_sample(states[0][0], messages.seconds_to_ns(states[0][0].t))
+    for key in timing:
+        timing[key] = 0.0
+    total = 0.0
+    for obs, state in states[1:]:
         sim.state = state          # the modal amplitudes read the state of the sample
         ns = messages.seconds_to_ns(obs.t)
         t = time.perf_counter()
-        sample = _build_sample(out, sim, obs, ns)
-        timing['build'] += time.perf_counter() - t
-        t = time.perf_counter()
-        data = [(key, serialize_message(msg)) for key, msg in sample]
-        timing['serialize'] += time.perf_counter() - t
-        t = time.perf_counter()
-        for key, payload in data:
-            publishers[key].publish(payload)
-        timing['publish'] += time.perf_counter() - t
-        t = time.perf_counter()
-        for key, payload in data:
-            recorder.write(names[key], payload, ns)
-        timing['record'] += time.perf_counter() - t
+        out.publish_clock(ns)
+        out.publish_sample(obs, ns)
+        total += time.perf_counter() - t
         executor.spin_once(timeout_sec=0.0)
-    recorder.close()
+    if not templates:
+        outputs.serialize_message = timed.inner
+    out.close()
     executor.shutdown()
     sub_node.destroy_node()
     node.destroy_node()
     rclpy.shutdown(context=sub_ctx)
     rclpy.shutdown(context=ctx)
-    result = {key: value / steps for key, value in timing.items()}
-    result['solver'] = solver
+    n = steps - 1
+    result = {key: value / n for key, value in timing.items()}
+    result['total'] = total / n
+    result['rest'] = result['total'] - sum(timing.values()) / n
+    result['advance'] = advance / steps
+    result['observe'] = observe / steps
+    result['solver'] = (advance + observe) / steps
     result['modes'] = modes
     result['recomputations'] = out.modal.recomputations
     result['dt'] = sim.dt
     return result
 
 
-def bench_rtf(duration, record_path=None, publish_period=0.1):
-    """Run ``SimNode`` at real_time_factor 0 for ``duration`` sim s; return sim / wall."""
+_SUBSCRIBER = """
+import sys
+import rclpy
+from rclpy.qos import QoSProfile
+from flex_deploy_sim.ros import outputs
+from flex_deploy_sim.ros.sim_node import message_class
+rclpy.init(domain_id=int(sys.argv[1]))
+node = rclpy.create_node('bench_viewer')
+names = outputs.topic_names()
+for key in outputs.STATE_TOPICS:
+    node.create_subscription(message_class(outputs.topic_type(key)), names[key],
+                             lambda msg: None, QoSProfile(depth=10), raw=True)
+print('ready', flush=True)
+rclpy.spin(node)
+"""
+
+
+def bench_rtf(duration, record_path=None, publish_period=0.1, subscribe=False):
+    """Run ``SimNode`` at real_time_factor 0 for ``duration`` sim s; return sim / wall.
+
+    ``subscribe``: a viewer in another process subscribes to every state topic (raw bytes),
+    and the run starts once the node's publishers see it.
+    """
+    viewer = None
+    if subscribe:
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        viewer = subprocess.Popen([sys.executable, '-c', _SUBSCRIBER, str(DOMAIN_ID)],
+                                  stdout=subprocess.PIPE, env=env, text=True)
+        viewer.stdout.readline()
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=DOMAIN_ID)
     params = [Parameter('real_time_factor', value=0.0), Parameter('duration', value=duration),
@@ -142,52 +190,94 @@ def bench_rtf(duration, record_path=None, publish_period=0.1):
     if record_path:
         params.append(Parameter('record_path', value=str(record_path)))
     node = SimNode(context=ctx, parameter_overrides=params)
+    node.stepping.paused = subscribe          # as the ~/pause service does
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
-    executor.spin_once(timeout_sec=1.0)         # the first tick publishes t = 0
-    t0 = time.perf_counter()
-    while not node.done and node.failure is None:
-        executor.spin_once(timeout_sec=0.1)
-    wall = time.perf_counter() - t0
-    sim_t = node.sim.t
-    node.destroy_node()
-    executor.shutdown()
-    rclpy.shutdown(context=ctx)
+    try:
+        if subscribe:
+            deadline = time.monotonic() + 30.0
+            pubs = [p for p in node.publishers if p.topic_name in
+                    set(outputs.topic_names(node.get_name()).values())]
+            while (min(p.get_subscription_count() for p in pubs) == 0
+                   and time.monotonic() < deadline):
+                executor.spin_once(timeout_sec=0.05)
+            node.stepping.paused = False
+            node.stepping.pacer.restart()
+        executor.spin_once(timeout_sec=1.0)         # the first tick publishes t = 0
+        t0 = time.perf_counter()
+        sim_0 = node.sim.t
+        while not node.done and node.failure is None:
+            executor.spin_once(timeout_sec=0.1)
+        wall = time.perf_counter() - t0
+        sim_t = node.sim.t - sim_0
+    finally:
+        node.destroy_node()
+        executor.shutdown()
+        rclpy.shutdown(context=ctx)
+        if viewer is not None:
+            viewer.terminate()
+            viewer.wait(timeout=10)
     return sim_t / wall
 
 
+def bench_solver(steps):
+    """Return the mean wall time [s] of ``Simulation.step()`` (the step and its observation)."""
+    sim = Simulation(SCENARIO)
+    sim.step()
+    sim.reset()
+    t = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+    return (time.perf_counter() - t) / steps
+
+
 def main(argv=None):
-    """Print the table of the node's costs and the real-time factor reached."""
+    """Print the table of the node's costs and the real-time factors reached."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--steps', type=int, default=200, help='steps of the cost part')
+    parser.add_argument('--steps', type=int, default=300, help='steps of the cost part')
     parser.add_argument('--duration', type=float, default=30.0,
                         help='sim seconds of each real-time-factor run')
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        parts = bench_parts(args.steps, tmp)
-        rtf = bench_rtf(args.duration)
+        parts = bench_parts(args.steps, tmp, templates=True)
+        plain = bench_parts(args.steps, tmp, templates=False)
         rtf_rec = bench_rtf(args.duration, Path(tmp) / 'rtf.mcap')
+        rtf_sub = bench_rtf(args.duration, subscribe=True)
+        rtf_none = bench_rtf(args.duration)
         rtf_half = bench_rtf(args.duration, Path(tmp) / 'rtf_half.mcap', publish_period=0.5)
-    node_cost = sum(parts[k] for k in ('build', 'serialize', 'publish', 'record'))
+        solver_after = bench_solver(args.steps)
+    solver = parts['solver']
     rows = [
-        ('solver step (Simulation.step, with observe)', parts['solver']),
-        ('node: build messages (incl. modal amplitudes)', parts['build']),
-        ('node: serialize (8 messages)', parts['serialize']),
-        ('node: publish bytes (8 topics, 1 subscriber)', parts['publish']),
-        ('node: record to MCAP (8 messages)', parts['record']),
-        ('node: total per published sample', node_cost),
-        ('modes: one recomputation (eigensolve)', parts['modes']),
+        ('solver: Simulation.advance (the step)', 'advance'),
+        ('solver: Simulation.observe (the observation)', 'observe'),
+        ('solver: step and observation (the solver alone)', 'solver'),
+        ('node: modal amplitudes and frequencies', 'modal'),
+        ('node: serialize (7 messages)', 'serialize'),
+        ('node: publish bytes (7 topics, 1 subscriber)', 'publish'),
+        ('node: record to MCAP (7 messages)', 'record'),
+        ('node: the rest (world view, bookkeeping)', 'rest'),
+        ('node: total per published sample', 'total'),
     ]
     print(f'scenario {SCENARIO}, dt = {parts["dt"]:g} s, {args.steps} steps, Python '
           f'{sys.version.split()[0]}, {os.cpu_count()} cores')
-    print(f'{"part":<50} {"ms":>9} {"of a step":>10}')
-    for label, seconds in rows:
-        print(f'{label:<50} {seconds * 1e3:9.3f} {seconds / parts["solver"]:9.1%}')
-    print(f'mode recomputations over the {args.steps} samples: {parts["recomputations"]}')
-    print(f'real-time factor with real_time_factor 0: solver alone '
-          f'{parts["dt"] / parts["solver"]:.1f}x; node publishing every step (publish_period '
-          f'0.1 s) {rtf:.1f}x, recording too {rtf_rec:.1f}x; publish_period 0.5 s and '
-          f'recording {rtf_half:.1f}x')
+    print(f'{"part (ms per sample)":<50} {"templates":>10} {"messages":>10} {"of solver":>10}')
+    for label, key in rows:
+        print(f'{label:<50} {parts[key] * 1e3:10.3f} {plain[key] * 1e3:10.3f} '
+              f'{parts[key] / solver:10.1%}')
+    print(f'modes: one recomputation (eigensolve) {parts["modes"] * 1e3:.3f} ms; '
+          f'{parts["recomputations"]} recomputations over the {args.steps} samples')
+    dt = parts['dt']
+    alone = dt / min(solver, solver_after)
+    print(f'real-time factor, real_time_factor 0, publish_period = dt = {dt:g} s:')
+    print(f'  solver alone (step and observation, best of two)   {alone:7.1f}x')
+    print(f'  node, recording (the goal: 150x)                   {rtf_rec:7.1f}x '
+          f'({rtf_rec / alone:.2f} of the solver alone)')
+    print(f'  node, one subscriber per topic, no recording       {rtf_sub:7.1f}x '
+          f'({rtf_sub / alone:.2f})')
+    print(f'  node, no subscriber, no recording (nothing built)  {rtf_none:7.1f}x '
+          f'({rtf_none / alone:.2f})')
+    print(f'  node, recording, publish_period 0.5 s              {rtf_half:7.1f}x '
+          f'({rtf_half / alone:.2f})')
     return 0
 
 

@@ -111,3 +111,32 @@ def test_quaternion_round_trip_and_sign():
     # The compiled loops (when numba is installed) and the numpy reference agree.
     np.testing.assert_allclose(quat_from_dcm(R), quat_from_dcm_numpy(R), rtol=0, atol=1e-15)
     assert quat_from_dcm(R[0]).shape == (4,)
+
+
+def test_single_rotation_exp_and_log_equal_the_numpy_reference():
+    """``exp_so3_one``, ``log_so3_one`` (the scalar paths for one rotation) against numpy.
+
+    The reference is ``exp_so3_numpy`` / ``log_so3_numpy``: the same formulas, so the only
+    difference allowed is ``math.sin`` against numpy's ``sin`` in the last bit: 2 ulp of 1.
+    Angles span 1e-9 to pi, across both series switch-overs (1e-2, 0.1) and into the
+    near-pi branch of the log (cos a < -0.9).
+    """
+    from flex_deploy_sim.fem.rotations import exp_so3_numpy, exp_so3_one
+    from flex_deploy_sim.fem.rotations import log_so3_numpy, log_so3_one
+    rng = np.random.default_rng(7)
+    axes = _axes(rng, 3000)
+    angles = np.concatenate([10.0 ** rng.uniform(-9.0, np.log10(np.pi), 2000),
+                             np.pi - 10.0 ** rng.uniform(-8.0, -0.5, 900),
+                             [1e-2, np.nextafter(1e-2, 0.0), 0.1, np.pi] * 25])
+    worst_exp = worst_log = 0.0
+    for axis, angle in zip(axes, angles):
+        phi = axis * angle
+        R = exp_so3_one(phi)
+        worst_exp = max(worst_exp, np.abs(R - exp_so3_numpy(phi)).max())
+        assert R.shape == (3, 3)
+        np.testing.assert_array_equal(exp_so3(phi), R)
+        R_ref = exp_so3_numpy(phi)
+        worst_log = max(worst_log, np.abs(log_so3_one(R_ref) - log_so3_numpy(R_ref)).max())
+        np.testing.assert_array_equal(log_so3(R_ref), log_so3_one(R_ref))
+    assert worst_exp <= 2 * np.finfo(float).eps
+    assert worst_log <= 2 * np.finfo(float).eps * np.pi

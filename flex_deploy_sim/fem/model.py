@@ -34,7 +34,7 @@ import scipy.sparse as sp
 
 from flex_deploy_sim.errors import ScenarioError
 from flex_deploy_sim.fem import beam
-from flex_deploy_sim.fem.rotations import cross, exp_so3
+from flex_deploy_sim.fem.rotations import cross, exp_so3, exp_so3_one
 
 
 E1 = np.array([1.0, 0.0, 0.0])
@@ -190,6 +190,30 @@ def rigid_chain(model, angles, rates, accels):
         c_d = c_d + Qk @ w_t
         c_dd = c_dd + Qk @ (cross(Ak, tip) + cross(Wk, w_t))
     return d, dd, ddd, Q, W, A
+
+
+def rigid_pose(model, angles):
+    """Return ``(d, Q)`` of :func:`rigid_chain` at these hinge angles, without the rates.
+
+    ``d``: node offsets from the base point in the base frame, shape (P, 3) [m]; ``Q``: the
+    section rotations relative to the base frame, (P, 3, 3). ``rigid_chain``'s arithmetic
+    without the derivatives it also computes, and with the hinge rotations of
+    ``exp_so3_one``: equal to it to round-off.
+    """
+    P = model.n_nodes
+    d = np.zeros((P, 3))
+    Q = np.tile(np.eye(3), (P, 1, 1))
+    c = model.bar_root_point.copy()
+    Qk = model.bar_dcm_first.copy()
+    for k, nodes in enumerate(model.bar_nodes):
+        if k > 0:
+            h = model.hinges[k - 1]
+            Qk = Qk @ exp_so3_one(h.axis_S * (h.offset + angles[k - 1]))
+        s = np.linspace(0.0, model.bar_lengths[k], nodes.size)
+        d[nodes] = c + np.outer(s, E1) @ Qk.T
+        Q[nodes] = Qk
+        c = c + Qk @ (E1 * model.bar_lengths[k])
+    return d, Q
 
 
 def rigid_tip(model, angles):

@@ -24,7 +24,7 @@ import scipy.sparse.linalg as spla
 
 from flex_deploy_sim.errors import ScenarioError
 from flex_deploy_sim.fem import dynamics as dyn
-from flex_deploy_sim.fem.model import rigid_chain
+from flex_deploy_sim.fem.model import rigid_pose
 from flex_deploy_sim.fem.rotations import log_so3
 from flex_deploy_sim.scenario.loader import format_bytes, MEMORY_LIMIT
 
@@ -144,17 +144,19 @@ def compute_modes(model, state, inputs, n_modes):
     return ModalBasis(state.t, angles, np.sqrt(np.maximum(lam_e, 0.0)), phi_e, n_rigid, M)
 
 
-def deformation(model, state, inputs):
+def deformation(model, state, inputs, rigid=None):
     """Return the deformation of ``state`` from its rigid configuration on the free dofs.
 
-    Shape (n_free,) [m, rad]; zero for the rigid model and without a hub.
+    Shape (n_free,) [m, rad]; zero for the rigid model and without a hub. ``rigid``: the
+    rigid configuration ``rigid_pose(model, angles)`` at the state's hinge angles, when the
+    caller has it (default: computed).
     """
     n = model.n_free
     if model.rigid or not model.has_hub:
         return np.zeros(n)
-    angles = inputs.hinge_motion(state.t)[0]
-    zeros = np.zeros_like(angles)
-    d, _, _, Q, _, _ = rigid_chain(model, angles, zeros, zeros)
+    if rigid is None:
+        rigid = rigid_pose(model, inputs.hinge_motion(state.t)[0])
+    d, Q = rigid
     R_hub = state.R[0]
     x_rigid = state.x[0] + d @ R_hub.T
     R_rigid = R_hub @ Q
@@ -165,7 +167,10 @@ def deformation(model, state, inputs):
     return dq.ravel()[model.free_dofs]
 
 
-def modal_amplitudes(basis, model, state, inputs):
-    """Return the elastic modal amplitudes ``eta = Phi_e^T M dq`` of ``state``, (n_modes,)."""
-    dq = deformation(model, state, inputs)
+def modal_amplitudes(basis, model, state, inputs, rigid=None):
+    """Return the elastic modal amplitudes ``eta = Phi_e^T M dq`` of ``state``, (n_modes,).
+
+    ``rigid``: as :func:`deformation`'s.
+    """
+    dq = deformation(model, state, inputs, rigid)
     return basis.shapes.T @ (basis.mass @ dq)

@@ -21,6 +21,8 @@ The coefficient functions switch to Taylor series below fixed angles so that the
 double precision near zero, where the closed forms lose digits to cancellation.
 """
 
+import math
+
 import numpy as np
 
 from flex_deploy_sim.fem.compiled import kernels
@@ -131,6 +133,30 @@ def exp_so3_numpy(phi):
     return R
 
 
+def exp_so3_one(phi):
+    """Return ``exp(skew(phi))`` of one rotation vector, (3, 3): ``exp_so3_numpy`` in scalars.
+
+    The same formula, series and switch-over angle as ``exp_so3_numpy``, evaluated with
+    Python floats: about ten times cheaper for a single rotation, equal to it to round-off
+    (``math.sin`` and numpy's ``sin`` may differ in the last bit).
+    """
+    x, y, z = float(phi[0]), float(phi[1]), float(phi[2])
+    a = math.sqrt(x * x + y * y + z * z)
+    if a >= _SMALL:
+        sinc = math.sin(a) / a
+        cosc = 0.5 * (math.sin(0.5 * a) / (0.5 * a)) ** 2
+    else:
+        a2 = a * a
+        sinc = 1.0 - a2 / 6.0 * (1.0 - a2 / 20.0)
+        cosc = 0.5 - a2 / 24.0 * (1.0 - a2 / 30.0)
+    d = cosc * a * a * -1.0 + 1.0
+    sx, sy, sz = sinc * x, sinc * y, sinc * z
+    return np.array([
+        [d + cosc * (x * x), cosc * (x * y) - sz, cosc * (x * z) + sy],
+        [cosc * (y * x) + sz, d + cosc * (y * y), cosc * (y * z) - sx],
+        [cosc * (z * x) - sy, cosc * (z * y) + sx, d + cosc * (z * z)]])
+
+
 def log_so3_numpy(R):
     """Return the rotation vector ``phi`` with ``exp_so3(phi) == R`` and ``|phi| <= pi``.
 
@@ -162,6 +188,28 @@ def log_so3_numpy(R):
     return phi
 
 
+def log_so3_one(R):
+    """Return ``log_so3_numpy`` of one rotation matrix ``R`` (3, 3), in scalars, shape (3,).
+
+    The same formulas, series and branches, evaluated with Python floats (for the near-pi
+    branch, numpy's): about ten times cheaper for one matrix, equal to round-off.
+    """
+    R = np.asarray(R, dtype=float)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    vx, vy, vz = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
+    cos_a = min(max(0.5 * ((r00 + r11 + r22) - 1.0), -1.0), 1.0)
+    sin_a = math.sqrt(vx * vx + vy * vy + vz * vz)
+    a = math.atan2(sin_a, cos_a)
+    if a < _SMALL:
+        a2 = a * a
+        factor = 1.0 + a2 / 6.0 + 7.0 * a2 * a2 / 360.0
+    else:
+        factor = a / max(sin_a, 1e-300)
+    if cos_a < -0.9:
+        return log_so3_numpy(R)
+    return np.array([factor * vx, factor * vy, factor * vz])
+
+
 # Arrays of at least this many rotations go to the compiled loops of ``_kernels`` (when
 # numba is installed); smaller ones stay with numpy, whose call overhead is then no larger.
 _JIT_MIN = 8
@@ -171,9 +219,12 @@ def exp_so3(phi):
     """Return the rotation matrix ``exp(skew(phi))`` (Rodrigues' formula).
 
     phi: rotation vectors, shape (..., 3) [rad], any magnitude. Returns shape (..., 3, 3).
-    Same result as ``exp_so3_numpy`` (the reference), from compiled loops for large arrays.
+    Same result as ``exp_so3_numpy`` (the reference) to round-off: from compiled loops for
+    large arrays, from ``exp_so3_one`` for a single vector.
     """
     phi = np.asarray(phi, dtype=float)
+    if phi.shape == (3,):
+        return exp_so3_one(phi)
     if kernels is None or phi.size < 3 * _JIT_MIN:
         return exp_so3_numpy(phi)
     flat = np.ascontiguousarray(phi.reshape(-1, 3))
@@ -184,9 +235,12 @@ def log_so3(R):
     """Return the rotation vector ``phi`` with ``exp_so3(phi) == R`` and ``|phi| <= pi``.
 
     R: rotation matrices, shape (..., 3, 3). Returns shape (..., 3) [rad]. Same result as
-    ``log_so3_numpy`` (the reference), from compiled loops for large arrays.
+    ``log_so3_numpy`` (the reference) to round-off: from compiled loops for large arrays,
+    from ``log_so3_one`` for a single matrix.
     """
     R = np.asarray(R, dtype=float)
+    if R.shape == (3, 3):
+        return log_so3_one(R)
     if kernels is None or R.size < 9 * _JIT_MIN:
         return log_so3_numpy(R)
     flat = np.ascontiguousarray(R.reshape(-1, 3, 3))

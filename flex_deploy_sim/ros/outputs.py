@@ -7,10 +7,19 @@ bytes when publishers are given and writes the same bytes to an MCAP recording
 publishers it needs no ROS graph (rclpy is only used for serialization), which is how
 ``python -m flex_deploy_sim simulate --mcap FILE`` writes the same file as the node.
 
+The state topics of a sample have the same layout from one sample to the next, so their
+bytes come from :mod:`flex_deploy_sim.ros.cdr_template` (the numbers written into a copy of
+the first sample's bytes, checked against ``serialize_message`` when the template is made);
+``templates=False`` builds and serializes message objects every time, which gives the same
+bytes. A sample topic whose publisher has no subscriber is skipped when nothing records
+(its modal amplitudes are then not computed either).
+
 Topic names are the node's, resolved for a node ``sim_node`` in namespace ``/`` unless told
 otherwise (``~/joint_states`` is ``/sim_node/joint_states``). QoS of every topic: reliable,
 volatile, keep last 10 (see README, "ROS interface").
 """
+
+from types import SimpleNamespace
 
 import numpy as np
 from rclpy.expand_topic_name import expand_topic_name
@@ -19,9 +28,11 @@ import yaml
 
 from flex_deploy_sim import __version__
 from flex_deploy_sim.errors import RecordingError
+from flex_deploy_sim.fem.model import rigid_pose
 from flex_deploy_sim.fem.modes import compute_modes, modal_amplitudes
 from flex_deploy_sim.recording.recorder import DEFAULT_FLUSH_PERIOD, McapRecorder, qos_dict
 from flex_deploy_sim.ros import messages
+from flex_deploy_sim.ros.cdr_template import TemplateCache
 
 NODE_NAME = 'sim_node'
 
@@ -117,10 +128,13 @@ class ModalTracker:
         self.recompute_angle = float(recompute_angle)
         self.basis = None
         self.recomputations = 0
+        self._rigid_key = None
+        self._rigid = None
 
     def reset(self):
         """Forget the basis (after a reset of the simulation)."""
         self.basis = None
+        self._rigid_key = None
 
     def update(self, sim, hinge_angles):
         """Return ``(frequencies [rad/s], amplitudes [kg^0.5 m])`` of the current state.
@@ -133,7 +147,15 @@ class ModalTracker:
                          > self.recompute_angle):
             self.basis = b = compute_modes(sim.model, sim.state, sim.inputs, self.n_modes)
             self.recomputations += 1
-        return b.frequencies, modal_amplitudes(b, sim.model, sim.state, sim.inputs)
+        model = sim.model
+        rigid = None
+        if model.has_hub and not model.rigid:
+            # The rigid configuration at these angles: the same while the hinges hold still.
+            key = (id(model), angles.tobytes())
+            if key != self._rigid_key:
+                self._rigid, self._rigid_key = rigid_pose(model, angles), key
+            rigid = self._rigid
+        return b.frequencies, modal_amplitudes(b, model, sim.state, sim.inputs, rigid)
 
     def diagnostic_values(self, sim):
         """Return the key-values this source adds to the diagnostic status: none."""
@@ -185,16 +207,21 @@ class Outputs:
         publishers: ``{key: rclpy publisher}`` or None (record only).
         recorder: an open ``McapRecorder`` or None; every state and command topic is added.
         n_modes, recompute_angle: of the :class:`ModalTracker`.
+        templates: serialize the sample topics through templates
+            (:mod:`~flex_deploy_sim.ros.cdr_template`; the same bytes, cheaper), default True.
 
     Attributes:
         modal: where the modal topics come from: a :class:`ModalTracker`, or for a
             reduced-basis scenario (``sim.reduced``) :class:`ReducedCoordinates`.
         recording_error: why the recording stopped early, or None.
         last: ``{key: (stamp_ns, serialized bytes)}`` of the last message of each topic.
+        templates: the :class:`~flex_deploy_sim.ros.cdr_template.TemplateCache`, or None.
+        skipped: ``{key: count}`` of sample messages not built (no subscriber, no recording).
     """
 
     def __init__(self, sim, frame_id='world', hub_frame_id='hub', names=None,
-                 publishers=None, recorder=None, n_modes=4, recompute_angle=0.05):
+                 publishers=None, recorder=None, n_modes=4, recompute_angle=0.05,
+                 templates=True):
         self.sim = sim
         self.frame_id = frame_id
         #: The diagnostic status name, ``'<node name>: solver'`` (the node sets its own).
@@ -209,6 +236,8 @@ class Outputs:
         else:
             self.modal = ModalTracker(n_modes, recompute_angle)
         self.last = {}
+        self.templates = TemplateCache() if templates else None
+        self.skipped = {key: 0 for key in SAMPLE_KEYS}
         model = sim.model
         self.hinge_names = tuple(model.hinge_names)
         orbit = sim.scenario.orbit
@@ -227,13 +256,37 @@ class Outputs:
 
     def emit(self, key, msg, ns):
         """Serialize ``msg`` once, publish the bytes and record them at ``ns``; return them."""
-        data = serialize_message(msg)
+        return self._send(key, serialize_message(msg), ns)
+
+    def emit_values(self, key, build, values, ns, stamped=True):
+        """Publish and record the message ``build(values, ns)``; return its bytes.
+
+        ``values``: ``{name: float64 array}``, copied unchanged into the message's float
+        fields (what a template needs, :func:`~flex_deploy_sim.ros.cdr_template.probe`);
+        ``stamped``: the message carries ``ns`` in its header stamps.
+        """
+        if self.templates is None:
+            return self.emit(key, build(values, ns), ns)
+        return self._send(key, self.templates.serialize(key, build, values, ns, stamped), ns)
+
+    def _send(self, key, data, ns):
         publisher = self.publishers.get(key)
         if publisher is not None:
             publisher.publish(data)
         self._record(self.names[key], data, ns)
         self.last[key] = (ns, data)
         return data
+
+    def wanted(self, key):
+        """Return True if a message of ``key`` is needed: recorded, or someone subscribes.
+
+        Without a publisher for ``key`` (a batch recording, a test reading :attr:`last`) it
+        is always built.
+        """
+        if self.recorder is not None and self.recording_error is None:
+            return True
+        publisher = self.publishers.get(key)
+        return publisher is None or publisher.get_subscription_count() > 0
 
     def _record(self, topic, data, ns):
         rec = self.recorder
@@ -246,7 +299,7 @@ class Outputs:
 
     def publish_clock(self, ns):
         """Publish and record ``/clock`` at ``ns`` [ns]."""
-        return self.emit('clock', messages.clock(ns), ns)
+        return self.emit_values('clock', _clock, {}, ns)
 
     def publish_sample(self, obs, ns):
         """Publish and record the state topics of ``obs``, stamped ``ns`` [ns].
@@ -255,16 +308,61 @@ class Outputs:
         reduced-basis scenario: its coordinates and an empty array), markers.
         """
         view = messages.world_view(obs, self.mean_motion)
-        frequencies, amplitudes = self.modal.update(self.sim, obs.hinge_angles)
-        self.emit('odometry', messages.odometry(view, ns, self.frame_id, self.hub_frame_id), ns)
-        self.emit('poses', messages.pose_array(view, ns, self.frame_id), ns)
-        self.emit('joint_states', messages.joint_state(self.hinge_names, obs, ns), ns)
-        self.emit('modal_amplitudes', messages.labelled_array(amplitudes, self.modal.label),
-                  ns)
-        self.emit('modal_frequencies', messages.labelled_array(frequencies), ns)
-        self.emit('markers', messages.markers(view, ns, self.frame_id, self.bar_slices,
-                                              self.hub_size, self.line_width, self.has_hub),
-                  ns)
+        wanted = {key: self.wanted(key) for key in SAMPLE_KEYS}
+        for key, on in wanted.items():
+            if not on:
+                self.skipped[key] += 1
+        hub = {'hub_position_W': _floats(view.hub_position_W),
+               'hub_quat_WB': _floats(view.hub_quat_WB)}
+        nodes = _floats(view.node_positions_W)
+        if wanted['odometry']:
+            self.emit_values('odometry', self._odometry, {
+                **hub, 'v_hub_B': _floats(view.v_hub_B),
+                'omega_BW_B': _floats(view.omega_BW_B)}, ns)
+        if wanted['poses']:
+            self.emit_values('poses', self._poses, {
+                'node_positions_W': nodes, 'node_quats_WS': _floats(view.node_quats_WS)}, ns)
+        if wanted['joint_states']:
+            self.emit_values('joint_states', self._joint_state, {
+                'hinge_angles': _floats(obs.hinge_angles),
+                'hinge_rates': _floats(obs.hinge_rates),
+                'hinge_torques': _floats(obs.hinge_torques)}, ns)
+        if wanted['modal_amplitudes'] or wanted['modal_frequencies']:
+            frequencies, amplitudes = self.modal.update(self.sim, obs.hinge_angles)
+            if wanted['modal_amplitudes']:
+                self.emit_values('modal_amplitudes', self._amplitudes,
+                                 {'data': _floats(amplitudes)}, ns, stamped=False)
+            if wanted['modal_frequencies']:
+                self.emit_values('modal_frequencies', self._frequencies,
+                                 {'data': _floats(frequencies)}, ns, stamped=False)
+        if wanted['markers']:
+            values = {'node_positions_W': nodes}
+            if self.has_hub:
+                values.update(hub)
+            self.emit_values('markers', self._markers, values, ns)
+
+    # -- the sample messages from their values (``emit_values``)
+
+    def _odometry(self, values, ns):
+        return messages.odometry(SimpleNamespace(**values), ns, self.frame_id,
+                                 self.hub_frame_id)
+
+    def _poses(self, values, ns):
+        return messages.pose_array(SimpleNamespace(**values), ns, self.frame_id)
+
+    def _joint_state(self, values, ns):
+        return messages.joint_state(self.hinge_names, SimpleNamespace(**values), ns)
+
+    def _amplitudes(self, values, ns):
+        return messages.labelled_array(values['data'], self.modal.label)
+
+    def _frequencies(self, values, ns):
+        return messages.labelled_array(values['data'])
+
+    def _markers(self, values, ns):
+        values = {'hub_position_W': None, 'hub_quat_WB': None, **values}
+        return messages.markers(SimpleNamespace(**values), ns, self.frame_id, self.bar_slices,
+                                self.hub_size, self.line_width, self.has_hub)
 
     def publish_diagnostics(self, ns, level, message, values):
         """Publish and record the solver's diagnostic status (``level`` 'ok', 'warn', ...).
@@ -315,6 +413,15 @@ class Outputs:
         if not ok and self.recording_error is None:
             self.recording_error = self.recorder.error
         return ok
+
+
+def _clock(values, ns):
+    return messages.clock(ns)
+
+
+def _floats(values):
+    """Return ``values`` as a float64 array (what a template fills)."""
+    return np.asarray(values, dtype=np.float64)
 
 
 def solver_values(obs, L0_N):
