@@ -2,23 +2,32 @@
 
 Run from the checkout: ``.venv/bin/python bench/bench_node.py [--steps N] [--duration S]``.
 
-1. The solver: the mean wall time of ``Simulation.step()`` on the default scenario (two-bar
-   Case 1, 4 elements per bar, dt = 0.1 s); it includes the façade's observation.
-2. The node's work per published sample, split into building the messages (with the modal
-   amplitudes; the occasional mode recomputation is timed apart), serializing them,
-   publishing the bytes (a real rclpy publisher with one subscriber in another context of
-   the same process) and writing them to an MCAP recording. A sample is ``/clock``,
-   odometry, bar poses, joint states, modal amplitudes and frequencies, markers and
-   diagnostics.
-3. The real-time factor the node reaches with ``real_time_factor: 0`` on the default
-   scenario: sim time over wall time of a run of ``--duration`` sim seconds, with the
-   default ``publish_period`` 0.1 s (a sample every step) without and with recording, and
-   with ``publish_period`` 0.5 s and recording.
+1. The solver alone, a batch step: ``Simulation.step()`` on the default scenario (two-bar
+   Case 1, 4 elements per bar, dt = 0.1 s) with every observable of its observation read
+   (what the batch command writes: the hinge error, the tip deflection, the momenta and
+   the energies are computed when first read), split into the step (``advance``), the
+   observation of poses and hinges (``observe``) and those read-on-demand observables.
+2. The node's work per published sample on its own path: ``Outputs.publish_clock`` and
+   ``publish_sample`` with real rclpy publishers (one subscriber each, in another context
+   of the same process) and an MCAP recording, over ``--steps`` stored steps; its parts
+   timed where they are called: the modal tracker (amplitudes, and the eigensolves when the
+   hinges moved), the serialization, the publishers, the recorder, and the rest. Once
+   through the CDR templates (the node's default) and once through message objects and
+   ``serialize_message`` (``templates=False``). A sample is ``/clock``, odometry, bar poses,
+   joint states, modal amplitudes and frequencies and markers (the diagnostics go at their
+   own rate, 1 Hz of wall time).
+3. The real-time factor ``sim_node`` reaches with ``real_time_factor: 0`` and
+   ``publish_period`` = dt (a sample every step) over ``--duration`` sim seconds: recording
+   (the issue's goal: 150x); a viewer in another process subscribed to every state topic;
+   nothing reading (then the sample topics are skipped); and recording with
+   ``publish_period`` 0.5 s. Each against the solver alone, measured in the same run
+   (best of two, before and after).
 """
 
 import argparse
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
 import tempfile
@@ -74,16 +83,19 @@ def bench_parts(steps, tmp, templates=True):
     sim.step()                            # load (or compile) the kernels, untimed
     sim.reset()
     states = []
-    advance = observe = 0.0
+    advance = observe = derived = 0.0
     for _ in range(steps):
         t = time.perf_counter()
         sim.advance()
         t1 = time.perf_counter()
         obs = sim.observe()
         t2 = time.perf_counter()
+        read_derived(obs)
+        t3 = time.perf_counter()
         advance += t1 - t
         observe += t2 - t1
-        states.append((obs, sim.state))
+        derived += t3 - t2
+        states.append((sim.observe(), sim.state))
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=DOMAIN_ID)
@@ -115,9 +127,10 @@ def bench_parts(steps, tmp, templates=True):
     for publisher in publishers.values():
         _Timed(timing, 'publish', publisher, 'publish')
     _Timed(timing, 'record', recorder, 'write')
+    compute_modes(sim.model, states[-1][1], sim.inputs, out.modal.n_modes)
     modes_t = time.perf_counter()
     for _ in range(5):
-        compute_modes(sim.model, states[0][1], sim.inputs, out.modal.n_modes)
+        compute_modes(sim.model, states[-1][1], sim.inputs, out.modal.n_modes)
     modes = (time.perf_counter() - modes_t) / 5
     # The first sample makes the templates (and a basis): untimed, as a node's first.
     sim.state = states[0][1]
@@ -147,7 +160,8 @@ def bench_parts(steps, tmp, templates=True):
     result['rest'] = result['total'] - sum(timing.values()) / n
     result['advance'] = advance / steps
     result['observe'] = observe / steps
-    result['solver'] = (advance + observe) / steps
+    result['derived'] = derived / steps
+    result['solver'] = (advance + observe + derived) / steps
     result['modes'] = modes
     result['recomputations'] = out.modal.recomputations
     result['dt'] = sim.dt
@@ -167,7 +181,10 @@ for key in outputs.STATE_TOPICS:
     node.create_subscription(message_class(outputs.topic_type(key)), names[key],
                              lambda msg: None, QoSProfile(depth=10), raw=True)
 print('ready', flush=True)
-rclpy.spin(node)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    pass
 """
 
 
@@ -215,19 +232,29 @@ def bench_rtf(duration, record_path=None, publish_period=0.1, subscribe=False):
         executor.shutdown()
         rclpy.shutdown(context=ctx)
         if viewer is not None:
-            viewer.terminate()
+            viewer.send_signal(signal.SIGINT)
             viewer.wait(timeout=10)
     return sim_t / wall
 
 
+def read_derived(obs):
+    """Read the observables an ``Observation`` computes when first read.
+
+    What a batch run writes to its CSV: the hinge error, the tip deflection, the momenta and
+    the energies.
+    """
+    return (obs.hinge_error, obs.tip_deflection, obs.linear_momentum_N,
+            obs.angular_momentum_N, obs.energy)
+
+
 def bench_solver(steps):
-    """Return the mean wall time [s] of ``Simulation.step()`` (the step and its observation)."""
+    """Return the mean wall time [s] of a batch step: ``Simulation.step()``, all read."""
     sim = Simulation(SCENARIO)
-    sim.step()
+    read_derived(sim.step())
     sim.reset()
     t = time.perf_counter()
     for _ in range(steps):
-        sim.step()
+        read_derived(sim.step())
     return (time.perf_counter() - t) / steps
 
 
@@ -249,8 +276,9 @@ def main(argv=None):
     solver = parts['solver']
     rows = [
         ('solver: Simulation.advance (the step)', 'advance'),
-        ('solver: Simulation.observe (the observation)', 'observe'),
-        ('solver: step and observation (the solver alone)', 'solver'),
+        ('solver: Simulation.observe (poses, hinges)', 'observe'),
+        ('solver: hinge error, tip, momenta, energies', 'derived'),
+        ('solver: all three (the solver alone, a batch step)', 'solver'),
         ('node: modal amplitudes and frequencies', 'modal'),
         ('node: serialize (7 messages)', 'serialize'),
         ('node: publish bytes (7 topics, 1 subscriber)', 'publish'),
@@ -269,7 +297,8 @@ def main(argv=None):
     dt = parts['dt']
     alone = dt / min(solver, solver_after)
     print(f'real-time factor, real_time_factor 0, publish_period = dt = {dt:g} s:')
-    print(f'  solver alone (step and observation, best of two)   {alone:7.1f}x')
+    print(f'  solver alone (a batch step, best of two)           {alone:7.1f}x')
+    print(f'  the step alone (Simulation.advance)                {dt / parts["advance"]:7.1f}x')
     print(f'  node, recording (the goal: 150x)                   {rtf_rec:7.1f}x '
           f'({rtf_rec / alone:.2f} of the solver alone)')
     print(f'  node, one subscriber per topic, no recording       {rtf_sub:7.1f}x '

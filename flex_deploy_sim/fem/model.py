@@ -198,22 +198,41 @@ def rigid_pose(model, angles):
     ``d``: node offsets from the base point in the base frame, shape (P, 3) [m]; ``Q``: the
     section rotations relative to the base frame, (P, 3, 3). ``rigid_chain``'s arithmetic
     without the derivatives it also computes, and with the hinge rotations of
-    ``exp_so3_one``: equal to it to round-off.
+    ``exp_so3_one``: equal to it to round-off. :class:`RigidPose` keeps what does not
+    depend on the angles, for a caller that asks often.
     """
-    P = model.n_nodes
-    d = np.zeros((P, 3))
-    Q = np.tile(np.eye(3), (P, 1, 1))
-    c = model.bar_root_point.copy()
-    Qk = model.bar_dcm_first.copy()
-    for k, nodes in enumerate(model.bar_nodes):
-        if k > 0:
-            h = model.hinges[k - 1]
-            Qk = Qk @ exp_so3_one(h.axis_S * (h.offset + angles[k - 1]))
-        s = np.linspace(0.0, model.bar_lengths[k], nodes.size)
-        d[nodes] = c + np.outer(s, E1) @ Qk.T
-        Q[nodes] = Qk
-        c = c + Qk @ (E1 * model.bar_lengths[k])
-    return d, Q
+    return RigidPose(model)(angles)
+
+
+class RigidPose:
+    """:func:`rigid_pose` of one model: ``RigidPose(model)(angles)`` returns ``(d, Q)``.
+
+    The bars' straight node offsets in their own frames are computed once.
+    """
+
+    def __init__(self, model):
+        self.model = model
+        self.r_S = [np.outer(np.linspace(0.0, model.bar_lengths[k], nodes.size), E1)
+                    for k, nodes in enumerate(model.bar_nodes)]
+        self.tips = [E1 * length for length in model.bar_lengths]
+
+    def __call__(self, angles):
+        """Return ``(d, Q)`` at the hinge angles ``angles`` [rad], shape (n_hinges,)."""
+        model = self.model
+        P = model.n_nodes
+        d = np.zeros((P, 3))
+        Q = np.empty((P, 3, 3))
+        Q[:] = np.eye(3)
+        c = model.bar_root_point.copy()
+        Qk = model.bar_dcm_first.copy()
+        for k, nodes in enumerate(model.bar_nodes):
+            if k > 0:
+                h = model.hinges[k - 1]
+                Qk = Qk @ exp_so3_one(h.axis_S * (h.offset + angles[k - 1]))
+            d[nodes] = c + self.r_S[k] @ Qk.T
+            Q[nodes] = Qk
+            c = c + Qk @ self.tips[k]
+        return d, Q
 
 
 def rigid_tip(model, angles):

@@ -5,7 +5,8 @@ B hub body, S cross-section (e1 along the bar axis). ``quat_NB`` is ``[x, y, z, 
 order) of ``dcm_NB``, which maps B components to N components.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -38,6 +39,11 @@ class Observation:
             or about the system's centre of mass when the hub is free or absent.
         kinetic_energy, strain_energy, potential_energy [J] (gravity-gradient potential).
         newton_iterations, step_cuts: of the step that produced the state.
+
+    The hinge error, the tip deflection, the momenta and the energies are computed when
+    first read (from the state, which is never mutated, and the hinge angles of the
+    observation): a caller that reads only the poses (the node's samples) does not pay for
+    them, one that reads them gets the same values.
     """
 
     t: float
@@ -52,20 +58,72 @@ class Observation:
     hinge_angles: np.ndarray
     hinge_rates: np.ndarray
     hinge_torques: np.ndarray
-    hinge_error: float
-    tip_deflection: float
-    linear_momentum_N: np.ndarray
-    angular_momentum_N: np.ndarray
-    kinetic_energy: float
-    strain_energy: float
-    potential_energy: float
     newton_iterations: int
     step_cuts: int
+    derived: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def hinge_error(self):
+        """Largest hinge orientation error [rad] (``hinge_error``)."""
+        return self.derived.hinge_error
+
+    @property
+    def tip_deflection(self):
+        """Elastic deflection of the outermost tip [m] (``tip_deflection``)."""
+        return self.derived.tip_deflection
+
+    @property
+    def linear_momentum_N(self):
+        """Linear momentum in N [kg m/s], shape (3,)."""
+        return self.derived.momenta[0]
+
+    @property
+    def angular_momentum_N(self):
+        """Angular momentum in N [kg m^2/s], shape (3,) (``momenta``)."""
+        return self.derived.momenta[1]
+
+    @property
+    def kinetic_energy(self):
+        """Kinetic energy [J]."""
+        return self.derived.energies[0]
+
+    @property
+    def strain_energy(self):
+        """Strain energy [J]."""
+        return self.derived.energies[1]
+
+    @property
+    def potential_energy(self):
+        """Gravity-gradient potential energy [J]."""
+        return self.derived.energies[2]
 
     @property
     def energy(self):
         """Total mechanical energy [J]."""
         return self.kinetic_energy + self.strain_energy + self.potential_energy
+
+
+class _Derived:
+    """The observables of a state computed when first read (``Observation``)."""
+
+    def __init__(self, model, state, angles):
+        self.model, self.state, self.angles = model, state, angles
+
+    @cached_property
+    def hinge_error(self):
+        return hinge_error(self.model, self.state, self.angles)
+
+    @cached_property
+    def tip_deflection(self):
+        return tip_deflection(self.model, self.state, self.angles)
+
+    @cached_property
+    def momenta(self):
+        return momenta(self.model, self.state)
+
+    @cached_property
+    def energies(self):
+        return energies(self.model, self.state)
 
 
 def hinge_torques(model, state):
@@ -166,18 +224,14 @@ def observe(model, inputs, state, report=None):
     if orbit is not None:
         hub_angle -= orbit.mean_motion * state.t
         hub_rate -= orbit.mean_motion
-    p, L = momenta(model, state)
-    ke, se, pe = energies(model, state)
+    angles = np.array(angles, dtype=float)         # a copy: the lazy observables read it
     return Observation(
         t=state.t, hub_position_N=state.x[0].copy(), hub_velocity_N=state.v[0].copy(),
         hub_quat_NB=quat_from_dcm(R0), omega_BN_B=omega_B.copy(), hub_angle=float(hub_angle),
         hub_rate=hub_rate, node_positions_N=state.x[bar_nodes].copy(),
         node_quats_NS=quat_from_dcm(state.R[bar_nodes]),
-        hinge_angles=np.asarray(angles, dtype=float), hinge_rates=np.asarray(rates, float),
+        hinge_angles=angles, hinge_rates=np.asarray(rates, float),
         hinge_torques=hinge_torques(model, state),
-        hinge_error=hinge_error(model, state, angles),
-        tip_deflection=tip_deflection(model, state, angles),
-        linear_momentum_N=p, angular_momentum_N=L, kinetic_energy=ke, strain_energy=se,
-        potential_energy=pe,
         newton_iterations=int(report.iterations) if report else 0,
-        step_cuts=int(report.step_cuts) if report else 0)
+        step_cuts=int(report.step_cuts) if report else 0,
+        derived=_Derived(model, state, angles))

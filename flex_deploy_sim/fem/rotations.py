@@ -329,6 +329,15 @@ def dcm_from_quat(q):
     q: shape (..., 4), normalised here. Returns shape (..., 3, 3).
     """
     q = np.asarray(q, dtype=float)
+    if q.shape == (4,):
+        # One quaternion: the same arithmetic in Python floats (the same bits, 10x cheaper).
+        x, y, z, w = q.tolist()
+        n = math.sqrt(x * x + y * y + z * z + w * w)
+        x, y, z, w = x / n, y / n, z / n, w / n
+        return np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
     q = q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.stack([

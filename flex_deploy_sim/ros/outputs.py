@@ -28,7 +28,7 @@ import yaml
 
 from flex_deploy_sim import __version__
 from flex_deploy_sim.errors import RecordingError
-from flex_deploy_sim.fem.model import rigid_pose
+from flex_deploy_sim.fem.model import RigidPose
 from flex_deploy_sim.fem.modes import compute_modes, modal_amplitudes
 from flex_deploy_sim.recording.recorder import DEFAULT_FLUSH_PERIOD, McapRecorder, qos_dict
 from flex_deploy_sim.ros import messages
@@ -130,6 +130,7 @@ class ModalTracker:
         self.recomputations = 0
         self._rigid_key = None
         self._rigid = None
+        self._pose = None
 
     def reset(self):
         """Forget the basis (after a reset of the simulation)."""
@@ -153,7 +154,9 @@ class ModalTracker:
             # The rigid configuration at these angles: the same while the hinges hold still.
             key = (id(model), angles.tobytes())
             if key != self._rigid_key:
-                self._rigid, self._rigid_key = rigid_pose(model, angles), key
+                if self._pose is None or self._pose.model is not model:
+                    self._pose = RigidPose(model)
+                self._rigid, self._rigid_key = self._pose(angles), key
             rigid = self._rigid
         return b.frequencies, modal_amplitudes(b, model, sim.state, sim.inputs, rigid)
 
