@@ -247,6 +247,11 @@ def read_derived(obs):
             obs.angular_momentum_N, obs.energy)
 
 
+def parts_dt():
+    """Return the default scenario's step [s]."""
+    return Simulation(SCENARIO).dt
+
+
 def bench_solver(steps):
     """Return the mean wall time [s] of a batch step: ``Simulation.step()``, all read."""
     sim = Simulation(SCENARIO)
@@ -264,15 +269,22 @@ def main(argv=None):
     parser.add_argument('--steps', type=int, default=300, help='steps of the cost part')
     parser.add_argument('--duration', type=float, default=30.0,
                         help='sim seconds of each real-time-factor run')
+    parser.add_argument('--repeat', type=int, default=2,
+                        help='runs of each real-time factor (alternating)')
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
+        # The real-time factors first, in a process that has made no other ROS participant
+        # yet, the variants alternating so that a slow spell of the machine hits them all.
+        rtf = {'solver': [], 'rec': [], 'sub': [], 'none': [], 'half': []}
+        for k in range(args.repeat):
+            rtf['solver'].append(parts_dt() / bench_solver(args.steps))
+            rtf['rec'].append(bench_rtf(args.duration, Path(tmp) / f'rtf_{k}.mcap'))
+            rtf['none'].append(bench_rtf(args.duration))
+            rtf['half'].append(bench_rtf(args.duration, Path(tmp) / f'rtf_half_{k}.mcap',
+                                         publish_period=0.5))
+            rtf['sub'].append(bench_rtf(args.duration, subscribe=True))
         parts = bench_parts(args.steps, tmp, templates=True)
         plain = bench_parts(args.steps, tmp, templates=False)
-        rtf_rec = bench_rtf(args.duration, Path(tmp) / 'rtf.mcap')
-        rtf_sub = bench_rtf(args.duration, subscribe=True)
-        rtf_none = bench_rtf(args.duration)
-        rtf_half = bench_rtf(args.duration, Path(tmp) / 'rtf_half.mcap', publish_period=0.5)
-        solver_after = bench_solver(args.steps)
     solver = parts['solver']
     rows = [
         ('solver: Simulation.advance (the step)', 'advance'),
@@ -295,18 +307,22 @@ def main(argv=None):
     print(f'modes: one recomputation (eigensolve) {parts["modes"] * 1e3:.3f} ms; '
           f'{parts["recomputations"]} recomputations over the {args.steps} samples')
     dt = parts['dt']
-    alone = dt / min(solver, solver_after)
-    print(f'real-time factor, real_time_factor 0, publish_period = dt = {dt:g} s:')
-    print(f'  solver alone (a batch step, best of two)           {alone:7.1f}x')
-    print(f'  the step alone (Simulation.advance)                {dt / parts["advance"]:7.1f}x')
-    print(f'  node, recording (the goal: 150x)                   {rtf_rec:7.1f}x '
-          f'({rtf_rec / alone:.2f} of the solver alone)')
-    print(f'  node, one subscriber per topic, no recording       {rtf_sub:7.1f}x '
-          f'({rtf_sub / alone:.2f})')
-    print(f'  node, no subscriber, no recording (nothing built)  {rtf_none:7.1f}x '
-          f'({rtf_none / alone:.2f})')
-    print(f'  node, recording, publish_period 0.5 s              {rtf_half:7.1f}x '
-          f'({rtf_half / alone:.2f})')
+
+    def runs(key):
+        return ', '.join(f'{v:.1f}x' for v in rtf[key])
+
+    alone = max(rtf['solver'])
+    print(f'real-time factor, real_time_factor 0, publish_period = dt = {dt:g} s, '
+          f'{args.duration:g} s of sim time, {args.repeat} runs each:')
+    print(f'  solver alone (a batch step)                        {runs("solver")}')
+    print(f'  the step alone (Simulation.advance)                {dt / parts["advance"]:.1f}x')
+    for key, label in (('rec', 'node, recording (the goal: 150x)'),
+                       ('sub', 'node, a viewer subscribed to every state topic'),
+                       ('none', 'node, nothing reading or recording (skipped)'),
+                       ('half', 'node, recording, publish_period 0.5 s')):
+        ratios = ', '.join(f'{v / s:.2f}' for v, s in zip(rtf[key], rtf['solver']))
+        print(f'  {label:<50} {runs(key)} ({ratios} of the solver alone)')
+    print(f'  best solver alone {alone:.1f}x; best node recording {max(rtf["rec"]):.1f}x')
     return 0
 
 

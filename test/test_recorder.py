@@ -406,3 +406,37 @@ def test_an_existing_recording_is_kept(tmp_path):
         pass
     with pytest.raises(RecordingError, match='exists'):
         McapRecorder(bag)
+
+
+def test_the_fast_message_path_writes_the_file_mcap_writes(tmp_path, monkeypatch):
+    """The recorder's own Message records against mcap's ``Writer.add_message``.
+
+    The same serialized messages (serialized once: the serializer's alignment padding is not
+    initialised), recorded once through ``_fast_add_message`` and once through the
+    library's method, in several chunks (chunk_size 4096) and across a time going back
+    (a log time older than the chunk's start), give the same file, byte for byte: records,
+    message indexes, chunk indexes, statistics and summary.
+    """
+    payloads = []
+    for t_ns in TIMES_NS + [10_000_000, 3_000_000_000]:
+        for topic, (msg_type, msg) in _messages(t_ns).items():
+            payloads.append((topic, msg_type, serialize_message(msg), t_ns))
+
+    def record(path):
+        with McapRecorder(path, metadata=USER_METADATA, chunk_size=4096) as rec:
+            for topic, (msg_type, _) in _messages(0).items():
+                rec.add_topic(topic, msg_type, QOS.get(topic))
+            for topic, _, data, t_ns in payloads:
+                assert rec.write(topic, data, t_ns)
+        return Path(path).read_bytes()
+
+    (tmp_path / 'fast').mkdir()
+    (tmp_path / 'library').mkdir()
+    fast = record(tmp_path / 'fast' / 'run.mcap')      # one name: the metadata holds it
+    assert recorder._fast_add_message(recorder.Writer(io.BytesIO())) is not None
+    monkeypatch.setattr(recorder, '_fast_add_message', lambda writer: None)
+    library = record(tmp_path / 'library' / 'run.mcap')
+    assert fast == library
+    got = [(m.log_time, m.data) for _, _, m in make_reader(
+        io.BytesIO(fast)).iter_messages(log_time_order=False)]
+    assert sorted(got) == sorted((t_ns, data) for _, _, data, t_ns in payloads)

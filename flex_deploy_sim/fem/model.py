@@ -215,14 +215,13 @@ class RigidPose:
         self.r_S = [np.outer(np.linspace(0.0, model.bar_lengths[k], nodes.size), E1)
                     for k, nodes in enumerate(model.bar_nodes)]
         self.tips = [E1 * length for length in model.bar_lengths]
+        self._Q0 = np.tile(np.eye(3), (model.n_nodes, 1, 1))
 
     def __call__(self, angles):
         """Return ``(d, Q)`` at the hinge angles ``angles`` [rad], shape (n_hinges,)."""
         model = self.model
-        P = model.n_nodes
-        d = np.zeros((P, 3))
-        Q = np.empty((P, 3, 3))
-        Q[:] = np.eye(3)
+        d = np.zeros((model.n_nodes, 3))
+        Q = self._Q0.copy()
         c = model.bar_root_point.copy()
         Qk = model.bar_dcm_first.copy()
         for k, nodes in enumerate(model.bar_nodes):

@@ -49,7 +49,7 @@ import weakref
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import breakup_chunk, CRCValidationError, StreamReader
 from mcap.writer import CompressionType, Writer
 import yaml
@@ -70,6 +70,10 @@ DEFAULT_FLUSH_PERIOD = 1.0
 _MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
 #: The chunk size given to the MCAP writer: never reached, chunks are closed here.
 _WRITER_CHUNK_SIZE = 1 << 62
+#: A Message record's head: opcode 0x05, record length, channel id, sequence, log and
+#: publish times (the MCAP specification's Message record, little endian).
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+_MESSAGE_OPCODE = 0x05
 
 MCAP_MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
 
@@ -483,6 +487,59 @@ def _dump_yaml(data):
     return yaml.safe_dump(data, sort_keys=False, default_flow_style=False)
 
 
+def _fast_add_message(writer):
+    """Return ``writer.add_message`` without its per-message Python objects, or None.
+
+    mcap's ``Writer.add_message`` builds a ``Message`` record object and packs it field by
+    field: some 15 us a message, the largest part of a recorded sample's cost. This writes
+    the same bytes (one ``struct`` head and the data) into the open chunk and keeps the
+    same books: the writer's statistics (message count, start and end times, count per
+    channel) and the chunk builder's (its message index, start and end times, count).
+    ``Writer.add_message``'s last step, closing a chunk that reached the writer's chunk
+    size, never applies here (``_WRITER_CHUNK_SIZE``). These are private members of mcap's
+    ``Writer`` (mcap 1.x, as :meth:`_Recording.salvage` uses them): None, so the library's
+    own method is used, unless every one of them is there. ``test/test_recorder.py`` checks
+    that both write the same file.
+    """
+    builder = getattr(writer, '_Writer__chunk_builder', None)
+    stats = getattr(writer, '_Writer__statistics', None)
+    records = getattr(builder, 'record_writer', None)     # its buffer is new every chunk
+    needed = (hasattr(builder, 'message_indices') and hasattr(builder, 'num_messages')
+              and hasattr(builder, 'message_start_time') and hasattr(builder, 'message_end_time')
+              and hasattr(stats, 'channel_message_counts') and hasattr(stats, 'message_count')
+              and hasattr(stats, 'message_start_time')
+              and hasattr(getattr(records, '_buffer', None), 'write'))
+    if not needed:
+        return None
+    pack = _MESSAGE_HEAD.pack
+
+    def add_message(channel_id, log_time, data, publish_time, sequence=0):
+        if stats.message_count == 0:
+            stats.message_start_time = log_time
+        else:
+            stats.message_start_time = min(log_time, stats.message_start_time)
+        stats.message_end_time = max(log_time, stats.message_end_time)
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        if builder.num_messages == 0:
+            builder.message_start_time = log_time
+        else:
+            builder.message_start_time = min(builder.message_start_time, log_time)
+        builder.message_end_time = max(builder.message_end_time, log_time)
+        indices = builder.message_indices
+        index = indices.get(channel_id)
+        if not index:
+            index = indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        buffer = records._buffer
+        index.records.append((log_time, buffer.tell()))
+        builder.num_messages += 1
+        buffer.write(pack(_MESSAGE_OPCODE, 22 + len(data), channel_id, sequence, log_time,
+                          publish_time))
+        buffer.write(data)
+
+    return add_message
+
+
 class _Recording:
     """The state of one open MCAP file; closed by :class:`McapRecorder` or its finalizer.
 
@@ -505,6 +562,7 @@ class _Recording:
         self.chunk_size = chunk_size
         self.flush_period = flush_period
         self.writer = Writer(stream, chunk_size=_WRITER_CHUNK_SIZE, compression=compression)
+        self.add_message = _fast_add_message(self.writer) or self.writer.add_message
         self.schema_ids = {}
         self.channels = {}      # topic -> (channel id, msg_type)
         self.topics = {}        # topic -> (msg_type, qos yaml, type hash)
@@ -933,8 +991,8 @@ class McapRecorder:
                     f'publish {publish_time_ns} on {topic}')
             sequence = rec.sequences[topic] + 1
             try:
-                rec.writer.add_message(entry[0], log_time_ns, bytes(data), publish_time_ns,
-                                       sequence=sequence)
+                rec.add_message(entry[0], log_time_ns, bytes(data), publish_time_ns,
+                                sequence=sequence)
             except OSError as exc:
                 rec.fail(f'writing a message on {topic}', exc)
                 return False

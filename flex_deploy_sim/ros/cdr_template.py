@@ -156,13 +156,7 @@ def probe(build, values, ns, stamped=True):
 
 def _same_shapes(sig, values):
     """Return True if ``values`` have the slots and shapes of the signature ``sig``."""
-    if len(sig) != len(values):
-        return False
-    for name, shape in sig:
-        value = values.get(name)
-        if value is None or np.shape(value) != shape:
-            return False
-    return True
+    return sig == tuple((name, np.shape(value)) for name, value in values.items())
 
 
 class TemplateCache:
