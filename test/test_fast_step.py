@@ -22,8 +22,8 @@ from flex_deploy_sim.solver.integrators import half_bandwidth, Stepper
 
 # Every feature of the step: schemes, hub fixed / free / prescribed, hinges, clamp offsets,
 # the rigid chain, loads in frames N and B, gravity gradient, no hub, both convergence
-# tests, the kept tangent, the closed-form element tangent, one tangent per step, the
-# predictors.
+# tests, the kept tangent, the closed-form and the differenced element tangents, one tangent
+# per step, the predictors.
 CASES = [
     ('case1_2bar_L1_iratio5', {}, 12),
     ('case1_2bar_L1_iratio5', {'solver.scheme': 'trapezoidal'}, 12),
@@ -53,6 +53,11 @@ CASES = [
     ('spinup_kane', {'solver.scheme': 'generalized_alpha', 'solver.rho_inf': 0.5}, 12),
     ('case2_2bar_L1_mratio02', {'solver.scheme': 'generalized_alpha'}, 8),
     ('flying_spaghetti', {'solver.scheme': 'generalized_alpha', 'solver.rho_inf': 0.0}, 8),
+    # The differenced element tangents: the compiled step's other specialisation
+    # (step_kernels.newton_step's ``differenced``).
+    ('case1_2bar_L1_iratio5', {'solver.element_tangent': 'difference'}, 12),
+    ('case2_2bar_L1_mratio02', {'solver.scheme': 'trapezoidal',
+                                'solver.element_tangent': 'difference'}, 8),
 ]
 
 

@@ -20,12 +20,16 @@ import numpy as np
 
 from flex_deploy_sim.jit.cache import njit
 
+# The functions only compiled code calls take no Python-callable wrapper: compiling one (the
+# unboxing of every argument) costs more than the function itself.
+_internal_only = njit(cache=True, no_cpython_wrapper=True)
+
 # The same thresholds as flex_deploy_sim.fem.rotations.
 _SMALL = 1e-2
 _SMALL_CUBIC = 0.1
 
 
-@njit(cache=True)
+@_internal_only
 def _coefficients(a):
     """Return sin(a)/a, (1-cos a)/a^2, (a-sin a)/a^3 (as ``rotations._coefficients``)."""
     a2 = a * a
@@ -43,7 +47,7 @@ def _coefficients(a):
     return sinc, cosc, sinc3
 
 
-@njit(cache=True)
+@_internal_only
 def _exp(phi, out):
     """Write ``exp(skew(phi))`` into ``out`` (3, 3)."""
     a = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
@@ -51,7 +55,7 @@ def _exp(phi, out):
     _exp_with(phi, a, sinc, cosc, out)
 
 
-@njit(cache=True)
+@_internal_only
 def _exp_with(phi, a, sinc, cosc, out):
     """Write ``exp(skew(phi))`` into ``out`` given |phi| = a and its two coefficients."""
     for i in range(3):
@@ -66,7 +70,7 @@ def _exp_with(phi, a, sinc, cosc, out):
     out[2, 1] += sinc * phi[0]
 
 
-@njit(cache=True)
+@_internal_only
 def _log(R, out):
     """Write the rotation vector of ``R`` (|phi| <= pi) into ``out`` (as ``log_so3``)."""
     v0 = 0.5 * (R[2, 1] - R[1, 2])
@@ -104,7 +108,7 @@ def _log(R, out):
         out[2] = sign * a * n2 / nn
 
 
-@njit(cache=True)
+@_internal_only
 def _relative_rotation(Rr, Ri, rel, out):
     """Write ``log(Rr^T Ri)`` into ``out`` (3,); ``rel`` (3, 3) is a work array."""
     for a in range(3):
@@ -116,7 +120,7 @@ def _relative_rotation(Rr, Ri, rel, out):
     _log(rel, out)
 
 
-@njit(cache=True)
+@_internal_only
 def _strains_one(Re, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out):
     """Strains of one element into the given (n_gp, ...) arrays (see ``strains``)."""
     psi_n = np.empty((3, 3))
@@ -137,7 +141,7 @@ def _strains_one(Re, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out):
     _strains_psi(Rr, psi_n, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out)
 
 
-@njit(cache=True)
+@_internal_only
 def _strains_psi(Rr, psi_n, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out):
     """Strains of one element from its middle rotation ``Rr`` and ``psi_n = log(Rr^T R_i)``.
 
@@ -202,7 +206,7 @@ def _strains_psi(Rr, psi_n, xe, N, dNe, G0e, K0e, Gam, Kap, Rgp, dx_out):
         dx_out[g, 2] = x2
 
 
-@njit(cache=True)
+@_internal_only
 def _geometry_psi(Rr, psi_n, xe, N, dNe, Rgp, dx_out, E, psi):
     """Only ``R_gp`` and ``dx_ds`` of ``_strains_psi`` (what the midpoint geometry needs).
 
@@ -244,7 +248,7 @@ def strains(R, x, N, dN_ds, Gamma0, K0):
     return Gamma, K, R_gp, dx_ds
 
 
-@njit(cache=True)
+@_internal_only
 def _forces_one(Rgp, dx, Nm, Mm, wje, dNe, N, f, mom):
     """Nodal forces and moments of one element into ``f``, ``mom`` (3, 3), zeroed here."""
     n_gp = N.shape[0]
@@ -288,7 +292,7 @@ def nodal_forces(R_gp, dx_ds, N_mat, M_mat, wj, dN_ds, N):
     return f, mom
 
 
-@njit(cache=True)
+@_internal_only
 def _midpoint_nodes(x0e, R0e, x1e, R1e, xm, Rm, rel, th, E):
     """Write the midpoint nodes of one element into ``xm``, ``Rm``.
 
@@ -301,7 +305,7 @@ def _midpoint_nodes(x0e, R0e, x1e, R1e, xm, Rm, rel, th, E):
         _midpoint_rotation(R0e[i], R1e[i], Rm[i], rel, th, E)
 
 
-@njit(cache=True)
+@_internal_only
 def _midpoint_rotation(R0i, R1i, Rmi, rel, th, E):
     """Write ``R0i exp(log(R0i^T R1i) / 2)`` into ``Rmi``; ``rel``, ``th``, ``E`` work arrays."""
     _relative_rotation(R0i, R1i, rel, th)
@@ -317,7 +321,7 @@ def _midpoint_rotation(R0i, R1i, Rmi, rel, th, E):
             Rmi[a, c] = s
 
 
-@njit(cache=True)
+@_internal_only
 def _spun(h, c, Re, a, E, spin, out):
     """Write ``exp(h e_c) Re[a]`` into ``out`` (node a turned by the spatial spin h e_c)."""
     spin[0] = 0.0
@@ -333,7 +337,7 @@ def _spun(h, c, Re, a, E, spin, out):
             out[i, j] = s
 
 
-@njit(cache=True)
+@_internal_only
 def _relative_row(Rr, Re, i, rel, tmp, psi, a):
     """Write ``log(Rr^T Re[i])`` into row ``a`` of ``psi``; ``rel``, ``tmp`` work arrays."""
     for p in range(3):
@@ -348,7 +352,7 @@ def _relative_row(Rr, Re, i, rel, tmp, psi, a):
     psi[a, 2] = tmp[2]
 
 
-@njit(cache=True)
+@_internal_only
 def _perturbed_psi(Re, a, Ra, psi_b, rel, tmp, Rr, psi):
     """Middle rotation ``Rr`` and ``psi`` of an element whose node ``a`` turned to ``Ra``.
 
@@ -374,7 +378,7 @@ def _perturbed_psi(Re, a, Ra, psi_b, rel, tmp, Rr, psi):
         _relative_row(Rr, Ra.reshape((1, 3, 3)), np.int64(0), rel, tmp, psi, a)
 
 
-@njit(cache=True)
+@_internal_only
 def _stack(f, mom, out, k):
     """Write ``f``, ``mom`` (3, 3) as ``[f_1, m_1, f_2, m_2, f_3, m_3]`` into ``out[k]``."""
     for i in range(3):
@@ -601,7 +605,7 @@ def log_many(R):
     return out
 
 
-@njit(cache=True)
+@_internal_only
 def _closed_form_one(Rm, R1, dxm, dx1, nm, mm, C_Ne, C_Me, wje, dNe, N, half, spin, Ke,
                      Kmid):
     """Write the closed-form element tangent (18, 18) into ``Ke`` (``closed_form_blocks``).
@@ -705,7 +709,7 @@ def _closed_form_one(Rm, R1, dxm, dx1, nm, mm, C_Ne, C_Me, wje, dNe, N, half, sp
                                          + Kmid[i, j, 2] * spin[j, 2, q])
 
 
-@njit(cache=True)
+@_internal_only
 def _midpoint_spin(R0i, R1i, Rmi, out, rel, phi):
     """Write twice the spin of ``Rmi = R0 exp(log(R0^T R1)/2)`` per unit spin of ``R1i``.
 
@@ -715,7 +719,7 @@ def _midpoint_spin(R0i, R1i, Rmi, out, rel, phi):
     _midpoint_spin_of(phi, R0i, Rmi, out, rel)
 
 
-@njit(cache=True)
+@_internal_only
 def _midpoint_spin_of(phi, R0i, Rmi, out, rel):
     """Write twice the spin of the midpoint ``Rmi = R0 exp(phi/2)`` per unit spin of R1.
 
@@ -754,7 +758,7 @@ def _midpoint_spin_of(phi, R0i, Rmi, out, rel):
             out[i, j] = r0 * R0i[j, 0] + r1 * R0i[j, 1] + r2 * R0i[j, 2]
 
 
-@njit(cache=True)
+@_internal_only
 def _resultants(Rg, C_Ne, C_Me, G, Kp, G_other, K_other, nm, mm):
     """Spatial ``n = Rg C_N Gamma``, ``m = Rg C_M K`` into ``nm``, ``mm`` (n_gp, 3).
 
@@ -775,7 +779,7 @@ def _resultants(Rg, C_Ne, C_Me, G, Kp, G_other, K_other, nm, mm):
             mm[g, a] = sm
 
 
-@njit(cache=True)
+@_internal_only
 def closed_form_from_geometry(Rgm, dxm, Rg1, dx1, Gam1, Kap1, G0s, K0s, spin, elements, C_N,
                               C_M, N, dN_ds, wj, half, K):
     """Write the closed-form element tangents into ``K`` (n_el, 18, 18) from Gauss points.
@@ -794,7 +798,12 @@ def closed_form_from_geometry(Rgm, dxm, Rg1, dx1, Gam1, Kap1, G0s, K0s, spin, el
     none = np.empty((0, 3))
     for e in range(elements.shape[0]):
         for i in range(3):
-            spin_e[i, :, :] = spin[elements[e, i]]
+            s = spin[elements[e, i]]
+            # Element by element: a slice assignment would compile numba's broadcasting
+            # checks and their string-formatted errors.
+            for a in range(3):
+                for b in range(3):
+                    spin_e[i, a, b] = s[a, b]
         if half == 1.0:
             _resultants(Rgm[e], C_N[e], C_M[e], Gam1[e], Kap1[e], none, none, nm, mm)
         else:

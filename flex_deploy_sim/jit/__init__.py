@@ -40,9 +40,10 @@ _STALE_REMOVED = []
 
 # The cold compilation of what a first run of the default scenario compiles (the full
 # model's step and the element kernels), on the project's 2-core machine [s]
-# (bench/bench_compile.py: 78 and 82 s in two runs; everything ``warm_up`` compiles takes
+# (bench/bench_compile.py --baseline 9763bf1: 59.4 and 54.9 s in two runs, against 122.6 and
+# 123.5 s before the step kernels were restructured; everything ``warm_up`` compiles takes
 # longer).
-COMPILE_SECONDS = 80
+COMPILE_SECONDS = 60
 _NOTICE = {'callback': None, 'given': False}
 
 

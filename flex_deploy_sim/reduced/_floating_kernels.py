@@ -27,13 +27,17 @@ from flex_deploy_sim import jit
 if jit.enabled:
     from flex_deploy_sim.jit.cache import njit as _njit
     _compile = _njit(cache=True)
+    # The functions only the compiled ones call: without a Python-callable wrapper, whose
+    # compilation (the unboxing of every argument) costs more than the function itself.
+    _internal = _njit(cache=True, no_cpython_wrapper=True)
 else:
     def _compile(fn):
         """Leave ``fn`` plain Python (numba disabled)."""
         return fn
+    _internal = _compile
 
 
-@_compile
+@_internal
 def exp3(v, out):
     """Write Rodrigues' ``exp(skew(v))`` of a rotation vector (3,) into ``out`` (3, 3)."""
     th2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
@@ -55,7 +59,7 @@ def exp3(v, out):
     out[2, 1] = a * v[0] + b * v[1] * v[2]
 
 
-@_compile
+@_internal
 def mul33(A, B, out):
     """Write ``A B`` of (3, 3) matrices into ``out``."""
     for i in range(3):
@@ -63,7 +67,15 @@ def mul33(A, B, out):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
-@_compile
+@_internal
+def _copy_into(src, dst):
+    """Write the (n, n) ``src`` into ``dst`` element by element (see ``accelerations``)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@_internal
 def basis(q, kb, out):
     """Write ``b(q) = [1, q, q_k q_l, q_i q_j q_k]`` into ``out`` (nb_,)."""
     pk, pl, ui, uj, uk = kb
@@ -78,7 +90,7 @@ def basis(q, kb, out):
         out[n0 + t] = q[ui[t]] * q[uj[t]] * q[uk[t]]
 
 
-@_compile
+@_internal
 def basis_rate(q, qd, kb, out):
     """Write ``D(q) qd`` (the rate of ``b`` at the rates ``qd``) into ``out``."""
     pk, pl, ui, uj, uk = kb
@@ -94,7 +106,7 @@ def basis_rate(q, qd, kb, out):
         out[n0 + t] = qd[i] * q[j] * q[k] + q[i] * qd[j] * q[k] + q[i] * q[j] * qd[k]
 
 
-@_compile
+@_internal
 def basis_curvature(q, qd, kb, out):
     """Add ``(dD(q)/dt) qd`` (the rate terms of ``b``'s second derivative) to ``out``."""
     pk, pl, ui, uj, uk = kb
@@ -108,7 +120,7 @@ def basis_curvature(q, qd, kb, out):
                               + q[i] * qd[j] * qd[k])
 
 
-@_compile
+@_internal
 def basis_transpose(q, y, kb, out):
     """Write ``D(q)^T y`` (m,) into ``out``."""
     pk, pl, ui, uj, uk = kb
@@ -128,7 +140,7 @@ def basis_transpose(q, y, kb, out):
         out[k] += yt * q[i] * q[j]
 
 
-@_compile
+@_internal
 def rate_transpose(q, qd, y, kb, out):
     """Add ``(d(D(q) qd)/dq)^T y`` (m,) to ``out``."""
     pk, pl, ui, uj, uk = kb
@@ -149,6 +161,9 @@ def rate_transpose(q, qd, y, kb, out):
 @_compile
 def kinetic(q, w, qd, inv, grad, h, p, dtdq):
     """Write the momenta and, when ``grad``, ``dT/dq`` of the kinetic energy.
+
+    The compiled callers pass ``grad`` as ``np.bool_``: numba compiles a function once per
+    literal argument (``False`` or ``True`` written in the call), not once per type.
 
     ``h = dT/dw`` (3,) [kg m^2/s] about the hub centre in B, ``p = dT/dqd`` (m,)
     [kg^0.5 m/s], ``dtdq`` (m,). ``T = 1/2 w.I w + w.(sum b_a bd_b Cv_ab + sum bd_b Jv_b)
@@ -220,7 +235,7 @@ def kinetic(q, w, qd, inv, grad, h, p, dtdq):
     rate_transpose(q, qd, gbd, kb, dtdq)
 
 
-@_compile
+@_internal
 def elastic_force(q, w, inv, out):
     """Write the elastic force ``dV/dq + Kgeo(w) q`` (m,) into ``out``.
 
@@ -254,7 +269,7 @@ def elastic_force(q, w, inv, out):
                 out[k] += e * s
 
 
-@_compile
+@_internal
 def generalized_loads(R, q, scales, loads, geo, kb, M_B, Q):
     """Write the loads' moment ``M_B`` (3,) [N m] and modal forces ``Q`` (m,).
 
@@ -330,7 +345,7 @@ def generalized_loads(R, q, scales, loads, geo, kb, M_B, Q):
             Q[k] += tmp[k]
 
 
-@_compile
+@_internal
 def residual(z, R0, w0, q0, qd0, h0, p0, dt, scales, inv, geo, loads, r):
     """Write into ``r`` (3 + m,) the midpoint step's residual at ``z = [w1, qd1]``.
 
@@ -359,7 +374,7 @@ def residual(z, R0, w0, q0, qd0, h0, p0, dt, scales, inv, geo, loads, r):
     h1 = np.empty(3)
     p1 = np.empty(m)
     dum = np.empty(m)
-    kinetic(q1, z[:3], qd1, inv, False, h1, p1, dum)
+    kinetic(q1, z[:3], qd1, inv, np.bool_(False), h1, p1, dum)
     Rm = np.empty((3, 3))
     mul33(R0, Eh, Rm)
     M_B = np.empty(3)
@@ -371,7 +386,7 @@ def residual(z, R0, w0, q0, qd0, h0, p0, dt, scales, inv, geo, loads, r):
     hm = np.empty(3)
     pm = np.empty(m)
     ft = np.empty(m)
-    kinetic(qm, wm, qdm, inv, True, hm, pm, ft)
+    kinetic(qm, wm, qdm, inv, np.bool_(True), hm, pm, ft)
     fe = np.empty(m)
     elastic_force(qm, wm, inv, fe)
     for k in range(m):
@@ -387,7 +402,7 @@ def residual(z, R0, w0, q0, qd0, h0, p0, dt, scales, inv, geo, loads, r):
                                      + Eh[a, 2] * Qf[t0 + 2]))
 
 
-@_compile
+@_internal
 def wnorm(r, I0inv, qw):
     """Energy-weighted norm ``sqrt(r_h I0^-1 r_h + sum qw r_p^2)`` [kg^0.5 m/s].
 
@@ -402,7 +417,7 @@ def wnorm(r, I0inv, qw):
     return np.sqrt(max(s, 0.0))
 
 
-@_compile
+@_internal
 def jacobian_inverse(z, zs, R0, w0, q0, qd0, h0, p0, dt, scales, inv, geo, loads):
     """Inverse of the residual's Jacobian by forward differences, (n, n)."""
     n = z.size
@@ -443,9 +458,13 @@ def accelerations(R, q, w, qd, scales, q_scale, inv, geo, loads):
             ev[j] = 1.0
         else:
             eq[j - 3] = 1.0
-        kinetic(q, ev, eq, inv, False, h, p, dum)
-        Mf[:3, j] = h
-        Mf[3:, j] = p
+        kinetic(q, ev, eq, inv, np.bool_(False), h, p, dum)
+        # Element by element: numba compiles a slice assignment from an array with its
+        # broadcasting checks and their string-formatted errors.
+        for i in range(3):
+            Mf[i, j] = h[i]
+        for i in range(m):
+            Mf[3 + i, j] = p[i]
         ev[:] = 0.0
         eq[:] = 0.0
     rhs = np.zeros(n)
@@ -454,19 +473,21 @@ def accelerations(R, q, w, qd, scales, q_scale, inv, geo, loads):
         eps = 1e-4 * (q_scale + np.sqrt(np.sum(q * q))) / nq
         hp = np.empty(3)
         pp = np.empty(m)
-        kinetic(q + eps * qd, w, qd, inv, False, hp, pp, dum)
-        kinetic(q - eps * qd, w, qd, inv, False, h, p, dum)
+        kinetic(q + eps * qd, w, qd, inv, np.bool_(False), hp, pp, dum)
+        kinetic(q - eps * qd, w, qd, inv, np.bool_(False), h, p, dum)
         for a in range(3):
             rhs[a] -= (hp[a] - h[a]) / (2.0 * eps)
         for k in range(m):
             rhs[3 + k] -= (pp[k] - p[k]) / (2.0 * eps)
     ft = np.empty(m)
-    kinetic(q, w, qd, inv, True, h, p, ft)
+    kinetic(q, w, qd, inv, np.bool_(True), h, p, ft)
     fe = np.empty(m)
     elastic_force(q, w, inv, fe)
     M_B = np.empty(3)
     Qf = np.empty(m)
-    generalized_loads(R, q, scales, loads, geo, kb, M_B, Qf)
+    # A writable copy: the same specialisation of generalized_loads as residual's (numba
+    # compiles a function again for a read-only array argument).
+    generalized_loads(R.copy(), q, scales, loads, geo, kb, M_B, Qf)
     rhs[0] += M_B[0] - (w[1] * h[2] - w[2] * h[1])
     rhs[1] += M_B[1] - (w[2] * h[0] - w[0] * h[2])
     rhs[2] += M_B[2] - (w[0] * h[1] - w[1] * h[0])
@@ -476,7 +497,7 @@ def accelerations(R, q, w, qd, scales, q_scale, inv, geo, loads):
     return sol[:3].copy(), sol[3:].copy()
 
 
-@_compile
+@_internal
 def newton(z, zs, R0, w0, q0, qd0, dt, scales, Jinv, have_jacobian, rtol, floor,
            max_iterations, refresh, inv, geo, loads):
     """Solve the midpoint step by Newton from the predictor ``z`` (modified in place).
@@ -494,7 +515,7 @@ def newton(z, zs, R0, w0, q0, qd0, dt, scales, Jinv, have_jacobian, rtol, floor,
     h0 = np.empty(3)
     p0 = np.empty(m)
     dum = np.empty(m)
-    kinetic(q0, w0, qd0, inv, False, h0, p0, dum)
+    kinetic(q0, w0, qd0, inv, np.bool_(False), h0, p0, dum)
     hist = np.zeros(max_iterations + 1)
     r = np.empty(n)
     residual(z, R0, w0, q0, qd0, h0, p0, dt, scales, inv, geo, loads, r)
@@ -512,8 +533,8 @@ def newton(z, zs, R0, w0, q0, qd0, dt, scales, Jinv, have_jacobian, rtol, floor,
         return True, 0, n_inv, 0, hist[:1]
     fresh = False
     if not have_jacobian:
-        Jinv[:, :] = jacobian_inverse(z, zs, R0, w0, q0, qd0, h0, p0, dt, scales, inv, geo,
-                                      loads)
+        _copy_into(jacobian_inverse(z, zs, R0, w0, q0, qd0, h0, p0, dt, scales, inv, geo,
+                                    loads), Jinv)
         n_inv += 1
         fresh = True
     it = 0
@@ -537,8 +558,8 @@ def newton(z, zs, R0, w0, q0, qd0, dt, scales, Jinv, have_jacobian, rtol, floor,
             code = 1
             break
         if nr_new > refresh * nr and not fresh:
-            Jinv[:, :] = jacobian_inverse(z, zs, R0, w0, q0, qd0, h0, p0, dt, scales, inv,
-                                          geo, loads)
+            _copy_into(jacobian_inverse(z, zs, R0, w0, q0, qd0, h0, p0, dt, scales, inv,
+                                        geo, loads), Jinv)
             n_inv += 1
             fresh = True
         else:
@@ -733,12 +754,14 @@ def step(x_o, R0, vec0, gap, dt, scales_m, Jinv, have_jacobian, rtol, floor, max
     st = strains(q1, S, inv)
     # One vector for the reduced coordinates: boxing each small array costs more than it.
     out = np.empty(12 + 4 * m)
-    out[0:3] = w1
-    out[3:6] = wd1
-    out[6:9] = d_w
-    out[9:12] = Theta
-    out[12:12 + m] = q1
-    out[12 + m:12 + 2 * m] = qd1
-    out[12 + 2 * m:12 + 3 * m] = qdd1
-    out[12 + 3 * m:] = d_q
+    for a in range(3):
+        out[a] = w1[a]
+        out[3 + a] = wd1[a]
+        out[6 + a] = d_w[a]
+        out[9 + a] = Theta[a]
+    for k in range(m):
+        out[12 + k] = q1[k]
+        out[12 + m + k] = qd1[k]
+        out[12 + 2 * m + k] = qdd1[k]
+        out[12 + 3 * m + k] = d_q[k]
     return ok, it, n_inv, code, hist, out, nodes, st

@@ -3,7 +3,7 @@
 ``CompiledPath(stepper)`` packs the stepper's model and settings into a ``CompiledModel``
 (``build_compiled_model``), keeps the work arrays the compiled step writes into (the residual
 history, the kept band factor of ``solver.tangent_reuse``) and runs one step's Newton solve
-as ``step_kernels.newton_step_packed`` (``try_step``). It returns what the Python path's
+as ``step_kernels.newton_step`` (``try_step``). It returns what the Python path's
 ``Stepper._try`` returns, with the same formulas and loop, so the two agree to round-off
 (test_fast_step.py). ``FAST_REASONS`` words the compiled step's reason codes as ``newton``
 words them.
@@ -148,6 +148,8 @@ class CompiledPath:
         self._n_scenario_loads = len(stepper.model.scenario.loads)
         self._mean_motion = self.mc.mean_motion
         self._no_strains = _no_strains(self.mc)
+        # None for the closed-form element tangents (step_kernels.newton_step says why).
+        self._differenced = None if self.mc.closed_form else True
         self.reset()
 
     def reset(self):
@@ -203,8 +205,8 @@ class CompiledPath:
         reuse = stepper.settings.tangent_reuse
         use_kept = bool(reuse and self._factor_dt == dt and self._factor_age <= reuse)
         hist = self._hist
-        code, its, n_fresh, turn, nodes, R1, G1, K1 = step_kernels.newton_step_packed(
-            self._mc_fields, state0, step, self.kept, use_kept, hist)
+        code, its, n_fresh, turn, nodes, R1, G1, K1 = step_kernels.newton_step(
+            self._mc_fields, state0, step, self.kept, use_kept, hist, self._differenced)
         stepper.n_factorisations += n_fresh
         if reuse and n_fresh:
             # The compiled step keeps its factor in self.kept (band, multipliers, pivots).

@@ -46,9 +46,28 @@ FAIL_NONFINITE_RESIDUAL = 3
 FAIL_NONFINITE_INCREMENT = 4
 FAIL_ITERATIONS = 5
 
+# How the functions are compiled: what a fresh install's first start pays
+# (bench/bench_compile.py). numba compiles every jitted function that another calls as a
+# function of its own, and then again inside each caller's machine code (it links the
+# callee's code in and optimises and compiles the whole once more), so every level of calls
+# compiles all below it again, and each argument (a tuple of arrays counts each array) costs
+# code at every call and in every wrapper. So:
+# - glue, and code called from one place, is written into its caller (``_inline``: numba's
+#   own inlining, before typing; the same arithmetic). Only at a few call sites: numba's
+#   inlining costs per site, more the larger the caller;
+# - the functions only compiled code calls take no Python-callable wrapper
+#   (``_internal_only``: the wrapper unboxes every argument, some 100 arrays for
+#   ``_evaluate``);
+# - the helpers take the model's fields they need, not the named tuple of some 60 fields;
+# - ``newton_step`` returns from one place, and calls ``_assemble`` from one;
+# - no slice assignment from an array (``_copy2``, ``_copy3``);
+# - the differenced element tangents are compiled only when used (``newton_step``).
+_inline = njit(cache=True, inline='always')
+_internal_only = njit(cache=True, no_cpython_wrapper=True)
+
 
 # -- small 3-vector and 3x3 helpers ------------------------------------------------------------
-@njit(cache=True)
+@_internal_only
 def _cross(a, b, out):
     """Write ``a x b`` into ``out`` (3,)."""
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -56,21 +75,21 @@ def _cross(a, b, out):
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True)
+@_internal_only
 def _matvec(A, b, out):
     """Write ``A b`` into ``out`` (3,)."""
     for i in range(3):
         out[i] = A[i, 0] * b[0] + A[i, 1] * b[1] + A[i, 2] * b[2]
 
 
-@njit(cache=True)
+@_internal_only
 def _tmatvec(A, b, out):
     """Write ``A^T b`` into ``out`` (3,)."""
     for i in range(3):
         out[i] = A[0, i] * b[0] + A[1, i] * b[1] + A[2, i] * b[2]
 
 
-@njit(cache=True)
+@_internal_only
 def _matmul(A, B, out):
     """Write ``A B`` into ``out`` (3, 3)."""
     for i in range(3):
@@ -78,7 +97,7 @@ def _matmul(A, B, out):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
-@njit(cache=True)
+@_internal_only
 def _matmul_t(A, B, out):
     """Write ``A B^T`` into ``out`` (3, 3)."""
     for i in range(3):
@@ -86,7 +105,7 @@ def _matmul_t(A, B, out):
             out[i, j] = A[i, 0] * B[j, 0] + A[i, 1] * B[j, 1] + A[i, 2] * B[j, 2]
 
 
-@njit(cache=True)
+@_internal_only
 def _skew(a, out):
     """Write ``skew(a)`` into ``out`` (3, 3)."""
     out[0, 0] = 0.0
@@ -98,6 +117,27 @@ def _skew(a, out):
     out[2, 0] = -a[1]
     out[2, 1] = a[0]
     out[2, 2] = 0.0
+
+
+@_inline
+def _copy2(src, dst):
+    """Write ``src`` into ``dst`` (2-D, the same shape): ``dst[:, :] = src`` as a loop.
+
+    numba compiles a slice assignment from an array with its broadcasting checks and their
+    error messages (string formatting: some 15 functions more to compile).
+    """
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@_inline
+def _copy3(src, dst):
+    """Write ``src`` into ``dst`` (3-D, the same shape), as ``_copy2``."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            for k in range(src.shape[2]):
+                dst[i, j, k] = src[i, j, k]
 
 
 # -- band LU with partial pivoting -------------------------------------------------------------
@@ -176,7 +216,7 @@ def band_solve(ab, n, kl, mult, piv, b, out):
 
 
 # -- the evaluation of one iterate -------------------------------------------------------------
-@njit(cache=True)
+@_internal_only
 def _make_work(P, n_el, n_gp, n_free):
     """Return the arrays of one evaluation (see ``_evaluate``)."""
     return (np.empty((P, 3)), np.empty((P, 3, 3)),             # 0, 1: z (master x, R)
@@ -199,25 +239,27 @@ def _make_work(P, n_el, n_gp, n_free):
             np.empty((P, 3)), np.empty((P, 3)))
 
 
-@njit(cache=True)
-def _mass_times(mc, u, out):
-    """Write the translational mass times the node vectors ``u`` (P, 3) into ``out``."""
+@_inline
+def _mass_times(el, M_e, hub_mass, u, out):
+    """Write the translational mass times the node vectors ``u`` (P, 3) into ``out``.
+
+    ``el``, ``M_e``, ``hub_mass``: the model's ``elements``, ``M_e``, ``hub_mass``.
+    """
     out[:, :] = 0.0
-    el = mc.elements
     for e in range(el.shape[0]):
         for i in range(3):
             pi = el[e, i]
             for j in range(3):
-                m = mc.M_e[e, i, j]
+                m = M_e[e, i, j]
                 pj = el[e, j]
                 for c in range(3):
                     out[pi, c] += m * u[pj, c]
-    if mc.hub_mass > 0.0:
+    if hub_mass > 0.0:
         for c in range(3):
-            out[0, c] += mc.hub_mass * u[0, c]
+            out[0, c] += hub_mass * u[0, c]
 
 
-@njit(cache=True)
+@_internal_only
 def _newmark(dq, v0, ab0, a0, dt, newmark):
     """Return ``(a_bar_1, v_1, a_1)`` of one coordinate (``integrators.newmark_update``).
 
@@ -230,7 +272,7 @@ def _newmark(dq, v0, ab0, a0, dt, newmark):
     return ab1, v1, a1
 
 
-@njit(cache=True)
+@_internal_only
 def _evaluate(mc, s0, step, wk, tmp):
     """Evaluate the step equations at the iterate in ``wk[0]``, ``wk[1]``; fill ``wk``.
 
@@ -285,7 +327,7 @@ def _evaluate(mc, s0, step, wk, tmp):
             vm[0, c] = 0.0
             am[0, c] = 0.0
     if mc.hub_prescribed:
-        zR[0, :, :] = Rh
+        _copy2(Rh, zR[0])
         for c in range(3):
             Wm[0, c] = Wh[c]
             Am[0, c] = Ah[c]
@@ -323,7 +365,7 @@ def _evaluate(mc, s0, step, wk, tmp):
     # Inertia.
     J = mc.J_nodes
     if trap:
-        _mass_times(mc, a1, f_in)
+        _mass_times(mc.elements, mc.M_e, mc.hub_mass, a1, f_in)
         for p in range(P):
             _matvec(J[p], W1[p], w3)                # J W
             _matvec(J[p], A1[p], g3)                # J A
@@ -344,7 +386,7 @@ def _evaluate(mc, s0, step, wk, tmp):
                 arm[p, c] = 0.5 * (arm0[p, c] + arm[p, c])
             for c in range(3):
                 Mx[p, c] = u3[c] / dt
-        _mass_times(mc, Mx, f_in)
+        _mass_times(mc.elements, mc.M_e, mc.hub_mass, Mx, f_in)
         for p in range(P):
             _matvec(J[p], W1[p], w3)
             _matvec(R1[p], w3, g3)
@@ -367,7 +409,7 @@ def _evaluate(mc, s0, step, wk, tmp):
     m_ext[:, :] = 0.0
     if mc.has_loads or mc.gg:
         if trap:
-            R_ev[:, :, :] = R1
+            _copy3(R1, R_ev)
         for k in range(mc.load_node.shape[0]):
             s = load_scale[k]
             if s == 0.0:
@@ -390,7 +432,7 @@ def _evaluate(mc, s0, step, wk, tmp):
                 m_ext[p, c] += g3[c]
         if mc.gg:
             n2 = mc.mean_motion ** 2
-            _mass_times(mc, x_arm, Mx)
+            _mass_times(mc.elements, mc.M_e, mc.hub_mass, x_arm, Mx)
             for p in range(P):
                 s = Mx[p, 0] * e_R[0] + Mx[p, 1] * e_R[1] + Mx[p, 2] * e_R[2]
                 for c in range(3):
@@ -463,10 +505,12 @@ def _evaluate(mc, s0, step, wk, tmp):
     norms[3] = EPS * c_M * (m_x + mc.floor_j_abs / mc.L)
 
 
-@njit(cache=True)
-def _gather(mc, x, R, xe, Re):
-    """Copy the element node arrays of ``x`` (P, 3), ``R`` (P, 3, 3) into (n_el, 3, ...)."""
-    el = mc.elements
+@_internal_only
+def _gather(el, x, R, xe, Re):
+    """Copy the element node arrays of ``x`` (P, 3), ``R`` (P, 3, 3) into (n_el, 3, ...).
+
+    ``el``: the model's ``elements`` (n_el, 3).
+    """
     for e in range(el.shape[0]):
         for i in range(3):
             p = el[e, i]
@@ -476,7 +520,7 @@ def _gather(mc, x, R, xe, Re):
                     Re[e, i, a, b] = R[p, a, b]
 
 
-@njit(cache=True)
+@_internal_only
 def _psi_rows(R, p_mid, nodes, psi, rel, th):
     """Write ``psi_i = log(R_mid^T R_i)`` of an element's end nodes into ``psi`` (3, 3).
 
@@ -495,7 +539,7 @@ def _psi_rows(R, p_mid, nodes, psi, rel, th):
         psi[i, 2] = th[2]
 
 
-@njit(cache=True)
+@_internal_only
 def _is_identity(Q):
     """Return True when the 3x3 ``Q`` is exactly the identity."""
     for i in range(3):
@@ -505,7 +549,7 @@ def _is_identity(Q):
     return True
 
 
-@njit(cache=True)
+@_inline
 def _mid_rotations(R0, R1, out, phi, known):
     """Write each node's rotation halfway along its geodesic, ``R0 exp(log(R0^T R1)/2)``.
 
@@ -527,7 +571,7 @@ def _mid_rotations(R0, R1, out, phi, known):
         phi[p, 2] = 2.0 * th[2]
 
 
-@njit(cache=True)
+@_inline
 def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
     """Add the internal node forces and moments of the scheme into ``f_int``, ``m_int``.
 
@@ -569,8 +613,8 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
                 for c in range(3):
                     Nm[g, c] = mc.C_N[e, c] * Gam1[e, g, c]
                     Mm[g, c] = mc.C_M[e, c] * Kap1[e, g, c]
-            Rgm[:, :, :] = Rg1
-            dxm[:, :] = dx1
+            _copy3(Rg1, Rgm)
+            _copy2(dx1, dxm)
             _forces_one(Rg1, dx1, Nm, Mm, mc.wj[e], mc.dN_ds[e], N, f, mom)
         else:
             for i in range(3):
@@ -593,7 +637,7 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
 
 
 # -- the reduced tangent -----------------------------------------------------------------------
-@njit(cache=True)
+@_internal_only
 def _add_block(maps, arm, p, q, B, ab, kl, C):
     """Add the physical 6x6 block ``B`` at nodes (p, q) as ``T_p^T B T_q`` into ``ab``.
 
@@ -638,29 +682,28 @@ def _add_block(maps, arm, p, q, B, ab, kl, C):
             ab[ri, cj - ri + kl] += wi * C[i, j]
 
 
-@njit(cache=True)
-def _element_turns(mc, R0, R1, trap, R_end, R_mid):
+@_internal_only
+def _element_turns(el, R0, R1, trap, R_end, R_mid):
     """Write each element's middle-node rotation at the end and at the step's midpoint.
 
     The midpoint scheme's forces act through the midpoint geometry, so the rows of its
     tangent turn with ``R_mid``, its columns with ``R_end``; for the trapezoidal rule both
-    are the end rotation.
+    are the end rotation. ``el``: the model's ``elements``.
     """
-    el = mc.elements
     rel = np.empty((3, 3))
     E = np.empty((3, 3))
     th = np.empty(3)
     for e in range(el.shape[0]):
         p = el[e, 1]
-        R_end[e, :, :] = R1[p]
+        _copy2(R1[p], R_end[e])
         if trap:
-            R_mid[e, :, :] = R1[p]
+            _copy2(R1[p], R_mid[e])
         else:
             _midpoint_rotation(R0[p], R1[p], R_mid[e], rel, th, E)
 
 
-@njit(cache=True)
-def _rotate_kept(mc, R0, R1, trap, kept_Ke, kept_R, Ke):
+@_internal_only
+def _rotate_kept(el, R0, R1, trap, kept_Ke, kept_R, Ke):
     """Write the kept element tangents turned with their elements into ``Ke``.
 
     The internal forces are objective: turning an element's whole configuration by ``Q``
@@ -669,13 +712,13 @@ def _rotate_kept(mc, R0, R1, trap, kept_Ke, kept_R, Ke):
     through, ``Q_row = R_mid,now R_mid,then^T``, columns with the end state's, ``Q_col =
     R_end,now R_end,then^T`` (``_element_turns``; ``kept_R[0]``, ``kept_R[1]`` hold the
     kept ``R_end``, ``R_mid``): exact for a rigid motion, and it follows the change of the
-    turn within a step as the elements' rates change. Off by the strain change.
+    turn within a step as the elements' rates change. Off by the strain change. ``el``: the
+    model's ``elements``.
     """
-    el = mc.elements
     n_el = el.shape[0]
     R_end = np.empty((n_el, 3, 3))
     R_mid = np.empty((n_el, 3, 3))
-    _element_turns(mc, R0, R1, trap, R_end, R_mid)
+    _element_turns(el, R0, R1, trap, R_end, R_mid)
     Qr = np.empty((3, 3))
     Qc = np.empty((3, 3))
     T = np.empty((3, 3))
@@ -697,16 +740,21 @@ def _rotate_kept(mc, R0, R1, trap, kept_Ke, kept_R, Ke):
                                                  + T[i, 2] * Qc[j, 2])
 
 
-@njit(cache=True)
-def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, turned):
-    """Assemble the row-weighted reduced tangent at the evaluation ``wk`` into ``ab``.
+@_inline
+def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
+    """Assemble and factorise the row-weighted reduced tangent at ``wk``; False if singular.
 
-    As ``Stepper._factorise`` with ``dynamics.physical_tangent`` and ``map_matrix``. The
-    element tangents are built afresh (closed form, from the Gauss-point geometry and
-    strains the evaluation kept in ``wk``, or differenced; kept in ``kept_Ke``, ``kept_R``
-    when ``solver.tangent_reuse`` is on), or, with ``turned``, the kept ones turned with
-    their elements (``_rotate_kept``).
+    ``buf`` = ``(Ke, xe0, Re0, xe1, Re1)``: work arrays; ``factor`` = ``(ab, mult, piv,
+    kept_Ke, kept_R)``: the band matrix and its factors (``band_factor``), the kept element
+    tangents. As ``Stepper._factorise`` with ``dynamics.physical_tangent`` and
+    ``map_matrix``. The element tangents are built afresh (closed form, from the Gauss-point
+    geometry and strains the evaluation kept in ``wk``, or differenced; kept in
+    ``kept_Ke``, ``kept_R`` when ``solver.tangent_reuse`` is on), or, with ``turned``, the
+    kept ones turned with their elements (``_rotate_kept``). ``differenced`` is None for the
+    closed-form tangents (``newton_step`` says why it is an argument).
     """
+    Ke, xe0, Re0, xe1, Re1 = buf
+    ab, mult, piv, kept_Ke, kept_R = factor
     x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0, ab0, Ab0 = s0
     dt = step[0]
     e_R = step[12]
@@ -726,9 +774,9 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
     if not mc.elastic:
         Ke[:, :, :] = 0.0
     elif turned:
-        _rotate_kept(mc, R0, R1, trap, kept_Ke, kept_R, Ke)
+        _rotate_kept(el, R0, R1, trap, kept_Ke, kept_R, Ke)
     else:
-        if mc.closed_form:
+        if differenced is None:
             # From the geometry and strains the evaluation at wk kept.
             spin = np.empty((x1.shape[0], 3, 3))
             if trap:
@@ -744,17 +792,17 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
                                       K0s, spin, el, mc.C_N, mc.C_M, mc.N, mc.dN_ds, mc.wj,
                                       1.0 if trap else 0.5, Ke)
         elif trap:
-            _gather(mc, x1, R1, xe1, Re1)
-            Ke[:, :, :] = tangent(xe1, Re1, mc.C_N, mc.C_M, mc.N, mc.dN_ds, mc.Gamma0, mc.K0,
-                                  mc.wj, mc.hx, mc.hth)
+            _gather(el, x1, R1, xe1, Re1)
+            _copy3(tangent(xe1, Re1, mc.C_N, mc.C_M, mc.N, mc.dN_ds, mc.Gamma0, mc.K0, mc.wj,
+                           mc.hx, mc.hth), Ke)
         else:
-            _gather(mc, x1, R1, xe1, Re1)
-            _gather(mc, x0, R0, xe0, Re0)
-            Ke[:, :, :] = averaged_tangent(xe0, Re0, xe1, Re1, G0s, K0s, mc.C_N, mc.C_M, mc.N,
-                                           mc.dN_ds, mc.Gamma0, mc.K0, mc.wj, mc.hx, mc.hth)
+            _gather(el, x1, R1, xe1, Re1)
+            _gather(el, x0, R0, xe0, Re0)
+            _copy3(averaged_tangent(xe0, Re0, xe1, Re1, G0s, K0s, mc.C_N, mc.C_M, mc.N,
+                                    mc.dN_ds, mc.Gamma0, mc.K0, mc.wj, mc.hx, mc.hth), Ke)
         if mc.tangent_reuse > 0:
-            kept_Ke[:, :, :] = Ke
-            _element_turns(mc, R0, R1, trap, kept_R[0], kept_R[1])
+            _copy3(Ke, kept_Ke)
+            _element_turns(el, R0, R1, trap, kept_R[0], kept_R[1])
     maps = (mc.master, mc.dof_index, mc.res_weights)
     G = np.zeros((3, 3))
     if mc.gg:
@@ -859,10 +907,11 @@ def _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, tur
             for j in range(3):
                 B[3 + i, 3 + j] = c_arm * T2[i, j]
         _add_block(maps, arm, m, m, B, ab, kl, C)
+    return band_factor(ab, ab.shape[0], kl, mult, piv)
 
 
 # -- the slave maps at the step's end ---------------------------------------------------------
-@njit(cache=True)
+@_internal_only
 def _chain_point(Qk, Wk, Ak, s, c, c_d, c_dd, d, dd, ddd, work):
     """Write the offset of the point at arc length ``s`` of a rigid bar and its rates.
 
@@ -886,7 +935,7 @@ def _chain_point(Qk, Wk, Ak, s, c, c_d, c_dd, d, dd, ddd, work):
         ddd[i] = c_dd[i] + t[i]
 
 
-@njit(cache=True)
+@_inline
 def slave_maps(mc, th, th_d, th_dd):
     """Return ``(d, dd, ddd, Q, W_Q, A_Q)`` as ``dynamics.slave_maps`` (and ``rigid_chain``).
 
@@ -902,8 +951,8 @@ def slave_maps(mc, th, th_d, th_dd):
     phi = np.empty(3)
     E = np.empty((3, 3))
     if not mc.rigid:
-        d[:, :] = mc.d_static
-        Q[:, :, :] = mc.Q_static
+        _copy2(mc.d_static, d)
+        _copy3(mc.Q_static, Q)
         for k in range(mc.hinge_root.shape[0]):
             p = mc.hinge_root[k]
             for c in range(3):
@@ -942,7 +991,7 @@ def slave_maps(mc, th, th_d, th_dd):
                 Ak[c] = u[c] - th_d[h] * v[c] + th_dd[h] * a[c]
                 Wk[c] = w_in[c] + th_d[h] * a[c]
             _matmul(Qk, E, Qn)
-            Qk[:, :] = Qn
+            _copy2(Qn, Qk)
         n = mc.bar_count[k]
         length = mc.bar_lengths[k]
         step = length / (n - 1)
@@ -952,104 +1001,102 @@ def slave_maps(mc, th, th_d, th_dd):
             for c in range(3):
                 WQ[p, c] = Wk[c]
                 AQ[p, c] = Ak[c]
-            Q[p, :, :] = Qk
+            _copy2(Qk, Q[p])
         _chain_point(Qk, Wk, Ak, length, cpos, c_d, c_dd, cpos, c_d, c_dd, work)
     return d, dd, ddd, Q, WQ, AQ
 
 
 # -- the Newton loop ---------------------------------------------------------------------------
-@njit(cache=True)
-def _apply(mc, zx, zR, dz, nx, nR):
-    """Write the iterate ``z + dz`` into ``nx``, ``nR`` (spatial spin on the rotations)."""
+@_inline
+def _apply(dof_index, zx, zR, dz, nx, nR):
+    """Write the iterate ``z + dz`` into ``nx``, ``nR`` (spatial spin on the rotations).
+
+    ``dof_index``: the model's (P, 6) index of each node's free dofs (-1: fixed).
+    """
     P = zx.shape[0]
     phi = np.empty(3)
     E = np.empty((3, 3))
     for p in range(P):
         for c in range(3):
-            i = mc.dof_index[p, c]
+            i = dof_index[p, c]
             nx[p, c] = zx[p, c] + (dz[i] if i >= 0 else 0.0)
-            j = mc.dof_index[p, 3 + c]
+            j = dof_index[p, 3 + c]
             phi[c] = dz[j] if j >= 0 else 0.0
         if phi[0] == 0.0 and phi[1] == 0.0 and phi[2] == 0.0:
-            nR[p, :, :] = zR[p]
+            _copy2(zR[p], nR[p])
         else:
             _exp(phi, E)
             _matmul(E, zR[p], nR[p])
 
 
-@njit(cache=True)
-def _distance(mc, x0, R0, zx, zR):
-    """Return the weighted norm of ``z - z_n`` (``Stepper._distance``)."""
+@_inline
+def _distance(tr_free, rot_free, L, x0, R0, zx, zR):
+    """Return the weighted norm of ``z - z_n`` (``Stepper._distance``).
+
+    ``tr_free``, ``rot_free``, ``L``: the model's.
+    """
     s = 0.0
     rel = np.empty((3, 3))
     th = np.empty(3)
     for p in range(zx.shape[0]):
-        if mc.tr_free[p]:
+        if tr_free[p]:
             for c in range(3):
                 s += (zx[p, c] - x0[p, c]) ** 2
-        if mc.rot_free[p]:
+        if rot_free[p]:
             _relative_rotation(R0[p], zR[p], rel, th)
-            s += (th[0] ** 2 + th[1] ** 2 + th[2] ** 2) * mc.L * mc.L
+            s += (th[0] ** 2 + th[1] ** 2 + th[2] ** 2) * L * L
     return math.sqrt(s)
 
 
-@njit(cache=True)
-def _predict(mc, s0, dt, c_ex, a_prev, A_prev, zx, zR):
+@_inline
+def _predict(predictor, scheme, hub_fixed, s0, dt, c_ex, a_prev, A_prev, zx, zR):
     """Write the predictor into ``zx``, ``zR`` (``Stepper._predict``).
 
-    ``mc.predictor``: 0 constant, 1 the report's, 2 second order, 3 extrapolated (the new
-    acceleration ``a + c_ex (a - a_prev)``, ``Stepper._extrapolation``).
+    ``predictor``: 0 constant, 1 the report's, 2 second order, 3 extrapolated (the new
+    acceleration ``a + c_ex (a - a_prev)``, ``Stepper._extrapolation``); ``scheme``,
+    ``hub_fixed``: the model's.
     """
     x0, R0, v0, W0, a0, A0 = s0[0], s0[1], s0[2], s0[3], s0[4], s0[5]
     P = x0.shape[0]
-    if mc.predictor == 0:
-        zx[:, :] = x0
-        zR[:, :, :] = R0
+    if predictor == 0:
+        _copy2(x0, zx)
+        _copy3(R0, zR)
         return
     phi = np.empty(3)
     E = np.empty((3, 3))
-    h = (0.25 if mc.predictor == 1 else 0.5) * dt ** 2
+    h = (0.25 if predictor == 1 else 0.5) * dt ** 2
     # The extrapolated acceleration over the step: the new one (midpoint scheme) or the
     # mean of the old and new (trapezoidal rule).
-    w_new = 0.5 if mc.scheme != 1 else 1.0
+    w_new = 0.5 if scheme != 1 else 1.0
     for p in range(P):
         for c in range(3):
             ap = a0[p, c]
             Ap = A0[p, c]
-            if mc.predictor == 3:
+            if predictor == 3:
                 ap += w_new * c_ex * (a0[p, c] - a_prev[p, c])
                 Ap += w_new * c_ex * (A0[p, c] - A_prev[p, c])
             zx[p, c] = x0[p, c] + dt * v0[p, c] + h * ap
             phi[c] = dt * W0[p, c] + h * Ap
         _exp(phi, E)
         _matmul(R0[p], E, zR[p])
-    if mc.hub_fixed:
+    if hub_fixed:
         for c in range(3):
             zx[0, c] = x0[0, c]
 
 
-@njit(cache=True)
-def _factor_at(mc, s0, step, wk, buf, factor, turned):
-    """Assemble and factorise the tangent at ``wk`` into ``factor``; False if singular."""
-    Ke, xe0, Re0, xe1, Re1 = buf
-    ab, mult, piv, kept_Ke, kept_R = factor
-    _assemble(mc, s0, step, wk, Ke, xe0, Re0, xe1, Re1, ab, kept_Ke, kept_R, turned)
-    return band_factor(ab, ab.shape[0], mc.kl, mult, piv)
-
-
-@njit(cache=True)
-def _solve_into(mc, factor, ok, r, dz):
+@_inline
+def _solve_into(kl, factor, ok, r, dz):
     """``dz = -K^-1 r`` with the factors, or NaN when the factorisation failed."""
     if not ok:
         dz[:] = np.nan
         return
     ab, mult, piv = factor[0], factor[1], factor[2]
-    band_solve(ab, ab.shape[0], mc.kl, mult, piv, r, dz)
+    band_solve(ab, ab.shape[0], kl, mult, piv, r, dz)
     for i in range(dz.shape[0]):
         dz[i] = -dz[i]
 
 
-@njit(cache=True)
+@_inline
 def _all_finite(v):
     for i in range(v.shape[0]):
         if not math.isfinite(v[i]):
@@ -1057,35 +1104,44 @@ def _all_finite(v):
     return True
 
 
-@njit(cache=True)
-def _turn(mc, R0, R1):
-    """Return ``log(R0[0]^T R1[0]) . deploy_axis`` [rad]."""
+@_inline
+def _turn(a, R0, R1):
+    """Return ``log(R0[0]^T R1[0]) . a`` [rad] (``a``: the deployment axis)."""
     rel = np.empty((3, 3))
     th = np.empty(3)
     _relative_rotation(R0[0], R1[0], rel, th)
-    a = mc.deploy_axis
     return th[0] * a[0] + th[1] * a[1] + th[2] * a[2]
 
 
-@njit(cache=True)
-def _result(mc, code, its, n_fresh, wk, R0):
+@_inline
+def _result(code, its, n_fresh, wk, R0, deploy_axis):
     """Return ``newton_step``'s result: the node vectors of ``wk`` packed in one array.
 
-    Callers pass ``code`` as ``np.int64(CODE)``, and booleans to ``_factor_at`` as
-    ``np.bool_``: numba compiles a called function once per distinct literal argument, and
-    the six reason codes and two flags as literals cost some 25 s of the first compilation.
+    ``newton_step`` returns it from one place: each call site of a function (inlined or not)
+    compiles its arguments' reference counting and unpacking again (the 25 arrays of ``wk``
+    here). Flags and codes are passed as variables, not literals: numba compiles a called
+    function once per distinct literal argument.
     """
     P = wk[2].shape[0]
     out = np.empty((10, P, 3))
     for k, src in enumerate((wk[2], wk[4], wk[5], wk[6], wk[7], wk[9], wk[10], wk[12],
                              wk[23], wk[24])):
-        out[k, :, :] = src
-    return code, its, n_fresh, _turn(mc, R0, wk[3]), out, wk[3], wk[13], wk[14]
+        _copy2(src, out[k])
+    return code, its, n_fresh, _turn(deploy_axis, R0, wk[3]), out, wk[3], wk[13], wk[14]
 
 
 @njit(cache=True)
-def newton_step(mc, s0, step, kept, use_kept, hist):
+def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced):
     """Run the Newton iteration of one step; return ``(code, its, n_fresh, turn, ...)``.
+
+    ``mc_fields``: the fields of the ``CompiledModel`` as a plain tuple (numba types a plain
+    tuple argument in half the time of a named tuple: 3 against 6.5 us a call here); the
+    named tuple ``mc`` is rebuilt inside, at no cost. ``differenced``: None for the
+    closed-form element tangents (``solver.element_tangent``), True for the differenced
+    ones. An argument, not a field of ``mc``, so that numba compiles the step once for each
+    and leaves the other's code out (it prunes a branch on ``argument is None`` before
+    typing): the first start with the default closed-form tangents does not compile the
+    two difference tangents.
 
     ``s0`` = ``(x, R, v, W, a, A, Gamma, K, a_bar, A_bar)`` of the start (``Gamma``, ``K``
     the element strains, zeros for the rigid model; ``a_bar``, ``A_bar`` the
@@ -1107,6 +1163,7 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
     state at the step's end): ``nodes`` (10, P, 3) = x, v, W, a, A, r_x, r_m, x_arm, a_bar,
     A_bar; ``R`` (P, 3, 3); the end strains ``Gamma``, ``K``.
     """
+    mc = CompiledModel(*mc_fields)
     x0, R0, v0, W0 = s0[0], s0[1], s0[2], s0[3]
     P = x0.shape[0]
     n_el = mc.elements.shape[0]
@@ -1150,7 +1207,8 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
                np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)))
     dz = np.empty(n)
     iw = mc.inc_weights
-    _predict(mc, s0, dt, c_ex, a_prev, A_prev, wk[0], wk[1])
+    _predict(mc.predictor, mc.scheme, mc.hub_fixed, s0, dt, c_ex, a_prev, A_prev, wk[0],
+             wk[1])
     _evaluate(mc, s0, step, wk, tmp)
     n_fresh = 0
     have_kept = use_kept
@@ -1158,74 +1216,78 @@ def newton_step(mc, s0, step, kept, use_kept, hist):
     refresh = use_kept
     n_hist = 0
     ratio_last = 0.0
+    # The outcome (one exit: ``_result``'s docstring says why).
+    code = FAIL_ITERATIONS
+    its = mc.max_iterations
     for it in range(mc.max_iterations + 1):
         rn = wk[16][0]
         scale = wk[16][1]
         hist[n_hist] = rn
         n_hist += 1
         if not math.isfinite(rn):
-            return _result(mc, np.int64(FAIL_NONFINITE_RESIDUAL), it, n_fresh, wk, R0)
+            code, its = FAIL_NONFINITE_RESIDUAL, it
+            break
         if rn <= mc.residual_tol * scale and (
                 wk[16][2] == 0.0 or it == 0 or ratio_last * ratio_last <= mc.residual_tol):
             # Below a tolerance that round-off raised: converged at the floor.
             code = CONVERGED_RESIDUAL if wk[16][2] == 0.0 else CONVERGED_FLOOR
-            return _result(mc, np.int64(code), it, n_fresh, wk, R0)
+            its = it
+            break
         if it > 0 and rn >= 0.5 * hist[n_hist - 2] and (
                 rn <= STALL_FACTOR * max(mc.residual_tol * scale, wk[16][3])
                 or (ratio_last < 1e-12 and rn <= FLOOR_LIMIT * scale)):
-            return _result(mc, np.int64(CONVERGED_FLOOR), it, n_fresh, wk, R0)
+            code, its = CONVERGED_FLOOR, it
+            break
         if it == mc.max_iterations:
             break
-        fresh = True
-        if have_kept:
-            fresh = False
-            if refresh:
-                # The kept element tangents turned with the elements, the rest of the
-                # tangent (inertia, loads, clamp terms) exact here: refactorised once a step.
-                kept_ok = _factor_at(mc, s0, step, wk, buf, own, np.bool_(True))
-                refresh = False
-            _solve_into(mc, own, kept_ok, wk[15], dz)
-        else:
-            ok = _factor_at(mc, s0, step, wk, buf, own, np.bool_(False))
-            n_fresh += 1
-            if mc.tangent_reuse > 0 or mc.once_per_step:
-                have_kept = True
-                kept_ok = ok
-            _solve_into(mc, own, ok, wk[15], dz)
-        good = _all_finite(dz)
-        if good:
-            _apply(mc, wk[0], wk[1], dz, wn[0], wn[1])
-            _evaluate(mc, s0, step, wn, tmp)
-        if not fresh and not (good and wn[16][0] <= CONTRACTION * rn):
-            ok = _factor_at(mc, s0, step, wk, buf, own, np.bool_(False))
-            n_fresh += 1
-            kept_ok = ok
-            _solve_into(mc, own, ok, wk[15], dz)
+        # With a kept factor, first a solve with it and, when that does not contract the
+        # residual, a second with a fresh factorisation; else one fresh solve. Written as a
+        # loop of at most two passes, so that each call has one place (``_result``).
+        fresh = not have_kept
+        for attempt in range(2):
+            turned = not fresh and attempt == 0
+            if turned and not refresh:
+                ok = kept_ok
+            else:
+                # Turned: the kept element tangents turned with the elements, the rest of
+                # the tangent (inertia, loads, clamp terms) exact here: refactorised once a
+                # step.
+                ok = _assemble(mc, s0, step, wk, buf, own, turned, differenced)
+                if turned:
+                    refresh = False
+                else:
+                    n_fresh += 1
+                if turned or attempt == 1:
+                    kept_ok = ok
+                elif mc.tangent_reuse > 0 or mc.once_per_step:
+                    have_kept = True
+                    kept_ok = ok
+            _solve_into(mc.kl, own, ok, wk[15], dz)
             good = _all_finite(dz)
             if good:
-                _apply(mc, wk[0], wk[1], dz, wn[0], wn[1])
+                _apply(mc.dof_index, wk[0], wk[1], dz, wn[0], wn[1])
                 _evaluate(mc, s0, step, wn, tmp)
+            if fresh or attempt == 1 or (good and wn[16][0] <= CONTRACTION * rn):
+                break
         if not good:
-            return _result(mc, np.int64(FAIL_NONFINITE_INCREMENT), it + 1, n_fresh, wk, R0)
+            code, its = FAIL_NONFINITE_INCREMENT, it + 1
+            break
         wk, wn = wn, wk
         s = 0.0
         for i in range(n):
             s += (dz[i] * iw[i]) ** 2
-        ratio_last = math.sqrt(s) / max(_distance(mc, x0, R0, wk[0], wk[1]), 1e-300)
+        ratio_last = math.sqrt(s) / max(
+            _distance(mc.tr_free, mc.rot_free, mc.L, x0, R0, wk[0], wk[1]), 1e-300)
         if mc.increment_test and ratio_last < mc.increment_tol:
             rn = wk[16][0]
             hist[n_hist] = rn
             if math.isfinite(rn):
-                return _result(mc, np.int64(CONVERGED_INCREMENT), it + 1, n_fresh, wk, R0)
-            return _result(mc, np.int64(FAIL_NONFINITE_RESIDUAL), it + 1, n_fresh, wk, R0)
-    return _result(mc, np.int64(FAIL_ITERATIONS), mc.max_iterations, n_fresh, wk, R0)
+                code, its = CONVERGED_INCREMENT, it + 1
+            else:
+                code, its = FAIL_NONFINITE_RESIDUAL, it + 1
+            break
+    return _result(code, its, n_fresh, wk, R0, mc.deploy_axis)
 
 
-@njit(cache=True)
-def newton_step_packed(mc_fields, s0, step, kept, use_kept, hist):
-    """``newton_step`` with the model passed as a plain tuple of ``CompiledModel``'s fields.
-
-    Why: numba types a plain tuple argument in half the time of a named tuple (3 against
-    6.5 us a call here); the named tuple is rebuilt inside, at no cost.
-    """
-    return newton_step(CompiledModel(*mc_fields), s0, step, kept, use_kept, hist)
+# The name the callers used when the model's fields were repacked by a function of their own.
+newton_step_packed = newton_step
