@@ -5,15 +5,18 @@ Each run is a child Python with an empty temporary numba cache (``NUMBA_CACHE_DI
 does one of two workloads, then the same child again on the now filled cache (the warm
 start):
 
-- ``first``: what the first start of the node or of ``python -m flex_deploy_sim simulate``
-  compiles on the default scenario: ``Simulation('case1_2bar_L1_iratio5')`` (midpoint rule,
-  closed-form tangents) and three steps with their observations;
+- ``first``: what the node's first start compiles on the default scenario:
+  ``Simulation('case1_2bar_L1_iratio5')`` (midpoint rule, closed-form tangents), three steps
+  with their observations and the node's modal outputs (``fem.modes``: the modes of the
+  first sample and its modal amplitudes; ``python -m flex_deploy_sim simulate`` compiles
+  the same less the modes' element tangents);
 - ``all``: everything ``python -m flex_deploy_sim warm_up`` compiles
   (``flex_deploy_sim.studies.warm_up.WORKLOADS``: the full model with both schemes and both
   element tangents, rigid bars, an orbit, the node's modes, the floating reduced model).
 
 Reported per run: the child's wall time (start to exit, imports included) and CPU time (user
-+ sys; the machine is shared, so the CPU time is the steadier figure), the number of
++ sys; the machine is shared, so the CPU time is the steadier figure), when the compilation
+notice came (``jit.compile_notice``; seconds after the child's start), the number of
 compilations of the package's functions (one per function and type signature) and of
 numba's own helpers, and the warm start's wall time. Then, for the first cold run of each
 tree, the compile time per module and per function: exclusive of the functions it compiled
@@ -44,11 +47,14 @@ DEFAULT_SCENARIO = 'case1_2bar_L1_iratio5'
 
 # -- the child: one workload, with numba's compile events recorded ----------------------------
 def _first():
-    """Compile what a first start compiles: the default scenario, three steps, observations."""
+    """Compile what the node's first start compiles: the default scenario's first steps."""
+    from flex_deploy_sim.fem.modes import compute_modes, modal_amplitudes
     from flex_deploy_sim.simulation import Simulation
     sim = Simulation(DEFAULT_SCENARIO)
     for _ in range(3):
         sim.step()
+    basis = compute_modes(sim.model, sim.state, sim.inputs, 4)
+    modal_amplitudes(basis, sim.model, sim.state, sim.inputs)
 
 
 def _all():
@@ -72,8 +78,12 @@ def child(workload, out):
     """Run ``workload`` recording numba's compilations; write them as JSON to ``out``."""
     t0 = time.perf_counter()
     from numba.core import event
+    notice = []
     with event.install_recorder('numba:compile') as rec:
         import flex_deploy_sim
+        from flex_deploy_sim import jit
+        if hasattr(jit, 'set_compile_notice'):
+            jit.set_compile_notice(lambda text: notice.append(time.perf_counter() - t0))
         t_import = time.perf_counter() - t0
         {'first': _first, 'all': _all}[workload]()
     stack, rows = [], []
@@ -89,6 +99,7 @@ def child(workload, out):
                      'inclusive': total})
     Path(out).write_text(json.dumps({
         'package': flex_deploy_sim.__file__, 'import': t_import,
+        'notice': notice[0] if notice else None,
         'workload': time.perf_counter() - t0 - t_import, 'rows': rows}))
 
 
@@ -138,9 +149,9 @@ def _breakdown(label, data, top):
         print(f'| {module} | {t:.1f} | {n} |')
     print(f'\n{label}: the {top} costliest functions (exclusive s, signatures)\n')
     print('| function | s | signatures |\n|---|---:|---:|')
-    for name, (t, n) in sorted(per_fn.items(), key=lambda kv: -kv[1][0])[:top]:
-        if name != 'numba internals':
-            print(f'| {name.replace("flex_deploy_sim.", "")} | {t:.1f} | {n} |')
+    ours = [kv for kv in per_fn.items() if kv[0] != 'numba internals']
+    for name, (t, n) in sorted(ours, key=lambda kv: -kv[1][0])[:top]:
+        print(f'| {name.replace("flex_deploy_sim.", "")} | {t:.1f} | {n} |')
     repeated = sorted(n for n, (_, k) in per_fn.items() if k > 1 and n != 'numba internals')
     if repeated:
         print(f'\nCompiled for more than one signature: {", ".join(repeated)}')
@@ -186,13 +197,14 @@ def main(argv=None):
                       f'wall ({_counts(warm)[0]} compilations)', file=sys.stderr, flush=True)
         print(f'\nCold compilation, workload `{args.workload}` (a child per run, empty cache; '
               f'then warm: the same child on the filled cache)\n')
-        print('| tree | run | cold wall s | cold CPU s | compilations (package + numba) '
-              '| warm wall s |\n|---|---:|---:|---:|---|---:|')
+        print('| tree | run | cold wall s | cold CPU s | notice after s | compilations '
+              '(package + numba) | warm wall s |\n|---|---:|---:|---:|---:|---|---:|')
         for label, runs in results.items():
             for k, (cold, warm) in enumerate(runs):
                 ours, theirs = _counts(cold)
+                notice = '-' if cold['notice'] is None else f'{cold["notice"]:.2f}'
                 print(f'| {label} | {k + 1} | {cold["wall"]:.1f} | {cold["cpu"]:.1f} | '
-                      f'{ours} + {theirs} | {warm["wall"]:.2f} |')
+                      f'{notice} | {ours} + {theirs} | {warm["wall"]:.2f} |')
         for label, runs in results.items():
             _breakdown(label, runs[0][0], args.top)
     return 0

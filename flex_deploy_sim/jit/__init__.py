@@ -66,11 +66,14 @@ def compile_notice(cache_dir):
             f'cached afterwards in {cache_dir}')
     callback = _NOTICE['callback']
     if callback is not None:
-        callback(text)
-    else:
-        # The real stderr: the notice is for whoever waits at the terminal (and pytest's
-        # capsys, which replaces sys.stderr, keeps the outputs that tests check).
-        print(text, file=sys.__stderr__ or sys.stderr, flush=True)
+        try:
+            callback(text)
+            return
+        except Exception:  # a logger that is gone: the default below
+            pass
+    # The real stderr: the notice is for whoever waits at the terminal (and pytest's capsys,
+    # which replaces sys.stderr, keeps the outputs that tests check).
+    print(text, file=sys.__stderr__ or sys.stderr, flush=True)
 
 
 def load(module_name):

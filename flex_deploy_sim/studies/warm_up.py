@@ -8,10 +8,10 @@ the kernels and caches them (``flex_deploy_sim.jit``); ``warm_up`` pays that onc
 
 It runs two steps of each configuration in ``WORKLOADS`` (what the node and the batch
 command compile: the full model with both schemes and both element tangents, rigid bars, an
-orbit, the node's modal outputs, the floating reduced model) and prints the time it took
-and how many functions it compiled. Idempotent: on a warm cache it compiles nothing and
-takes a few seconds (the scenarios' set-up and the steps). Exit code 0, or 1 when a run
-fails (its error printed).
+orbit, the node's modal outputs, the floating and the projected reduced models) and prints
+the time each took and how many functions it compiled. Idempotent: on a warm cache it
+compiles nothing and takes a few seconds (the scenarios' set-up and the steps). Exit code
+0, or 1 when a run fails (its error printed).
 """
 
 import argparse
@@ -36,6 +36,7 @@ WORKLOADS = (
     ('orbit (Case 2)', 'case2_2bar_L1_mratio02', (), False),
     ('floating reduced model', 'part1_hub_beam',
      ('reduced.method=floating', 'reduced.n_modes=3'), False),
+    ('projected reduced model', 'part1_hub_beam', ('reduced.method=projected',), False),
 )
 STEPS = 2
 
@@ -82,16 +83,20 @@ def warm_up(out=sys.stdout):
     from flex_deploy_sim.jit import cache
 
     def report(label, seconds):
-        print(f'  {label}: {seconds:.1f} s', file=out, flush=True)
+        print(f'  {label}: {seconds:.2f} s', file=out, flush=True)
 
     print(f'warm_up: the compiled kernels of {len(WORKLOADS)} configurations, cache '
           f'{cache.CACHE_DIR}', file=out, flush=True)
+    # This command says what it does itself: no compilation notice.
+    jit.set_compile_notice(lambda text: None)
     before = len(cache.COMPILED)
     try:
         total = run_workloads(WORKLOADS, report)
     except FlexDeployError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 1
+    finally:
+        jit.set_compile_notice(None)
     n = len(cache.COMPILED) - before
     if n:
         print(f'warm_up: compiled {n} functions in {total:.1f} s; later starts load them '
