@@ -216,6 +216,10 @@ class RigidPose:
                     for k, nodes in enumerate(model.bar_nodes)]
         self.tips = [E1 * length for length in model.bar_lengths]
         self._Q0 = np.tile(np.eye(3), (model.n_nodes, 1, 1))
+        # A bar's nodes as a slice when they are consecutive (they are: bar by bar).
+        self.rows = [slice(int(n[0]), int(n[-1]) + 1) if n.size and np.array_equal(
+            n, np.arange(n[0], n[-1] + 1)) else n for n in model.bar_nodes]
+        self.hinge_turns = [(h.axis_S, h.offset) for h in model.hinges]
 
     def __call__(self, angles):
         """Return ``(d, Q)`` at the hinge angles ``angles`` [rad], shape (n_hinges,)."""
@@ -224,12 +228,12 @@ class RigidPose:
         Q = self._Q0.copy()
         c = model.bar_root_point.copy()
         Qk = model.bar_dcm_first.copy()
-        for k, nodes in enumerate(model.bar_nodes):
+        for k, rows in enumerate(self.rows):
             if k > 0:
-                h = model.hinges[k - 1]
-                Qk = Qk @ exp_so3_one(h.axis_S * (h.offset + angles[k - 1]))
-            d[nodes] = c + self.r_S[k] @ Qk.T
-            Q[nodes] = Qk
+                axis, offset = self.hinge_turns[k - 1]
+                Qk = Qk @ exp_so3_one(axis * (offset + angles[k - 1]))
+            d[rows] = c + self.r_S[k] @ Qk.T
+            Q[rows] = Qk
             c = c + Qk @ self.tips[k]
         return d, Q
 
