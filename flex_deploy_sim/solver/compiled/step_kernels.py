@@ -60,7 +60,9 @@ FAIL_ITERATIONS = 5
 #   ``_evaluate``);
 # - the helpers take the model's fields they need, not the named tuple of some 60 fields;
 # - ``newton_step`` returns from one place, and calls ``_assemble`` from one;
-# - no slice assignment from an array (``_copy2``, ``_copy3``);
+# - no slice assignment from an array (``_copy2``, ``_copy3``: compiled functions, not
+#   inlined: they have some 20 call sites, and numba's inlining copies the callee's IR and
+#   runs its front end again at each, which cost some 5 s of the first start);
 # - the differenced element tangents are compiled only when used (``newton_step``).
 _inline = njit(cache=True, inline='always')
 _internal_only = njit(cache=True, no_cpython_wrapper=True)
@@ -119,7 +121,7 @@ def _skew(a, out):
     out[2, 2] = 0.0
 
 
-@_inline
+@_internal_only
 def _copy2(src, dst):
     """Write ``src`` into ``dst`` (2-D, the same shape): ``dst[:, :] = src`` as a loop.
 
@@ -131,7 +133,7 @@ def _copy2(src, dst):
             dst[i, j] = src[i, j]
 
 
-@_inline
+@_internal_only
 def _copy3(src, dst):
     """Write ``src`` into ``dst`` (3-D, the same shape), as ``_copy2``."""
     for i in range(src.shape[0]):
