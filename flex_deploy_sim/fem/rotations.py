@@ -239,6 +239,10 @@ def quat_from_dcm(R):
     if kernels is None:
         return quat_from_dcm_numpy(R)
     flat = np.ascontiguousarray(R.reshape(-1, 3, 3))
+    if not flat.flags.writeable:
+        # numba compiles a function once per argument type, and a read-only array is a
+        # type of its own: a state's read-only rotations would compile quat_many twice.
+        flat = flat.copy()
     return kernels.quat_many(flat).reshape(R.shape[:-2] + (4,))
 
 
