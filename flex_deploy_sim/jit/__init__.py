@@ -38,11 +38,11 @@ enabled = (not os.environ.get('FLEX_DEPLOY_SIM_NO_JIT')
            and importlib.util.find_spec('numba') is not None)
 _STALE_REMOVED = []
 
-# The cold compilation of what a first run of the default scenario compiles (the full
-# model's step and the element kernels), on the project's 2-core machine [s]
-# (bench/bench_compile.py --baseline 9763bf1: 59.4 and 54.9 s in two runs, against 122.6 and
-# 123.5 s before the step kernels were restructured; everything ``warm_up`` compiles takes
-# longer).
+# The cold compilation of what the node's first start on the default scenario compiles (the
+# full model's step, the element kernels, the modal outputs' modes), on the project's 2-core
+# machine [s] (bench/bench_compile.py --baseline 9763bf1 --repeat 2: 56.1 and 49.5 s, against
+# 137.4 and 102.9 s for 9763bf1; the machine is shared, single runs spread by +-20 %;
+# everything ``warm_up`` compiles takes about twice as long).
 COMPILE_SECONDS = 60
 _NOTICE = {'callback': None, 'given': False}
 
