@@ -247,11 +247,6 @@ def read_derived(obs):
             obs.angular_momentum_N, obs.energy)
 
 
-def parts_dt():
-    """Return the default scenario's step [s]."""
-    return Simulation(SCENARIO).dt
-
-
 def bench_solver(steps):
     """Return the mean wall time [s] of a batch step: ``Simulation.step()``, all read."""
     sim = Simulation(SCENARIO)
@@ -276,8 +271,9 @@ def main(argv=None):
         # The real-time factors first, in a process that has made no other ROS participant
         # yet, the variants alternating so that a slow spell of the machine hits them all.
         rtf = {'solver': [], 'rec': [], 'sub': [], 'none': [], 'half': []}
+        dt = Simulation(SCENARIO).dt
         for k in range(args.repeat):
-            rtf['solver'].append(parts_dt() / bench_solver(args.steps))
+            rtf['solver'].append(dt / bench_solver(args.steps))
             rtf['rec'].append(bench_rtf(args.duration, Path(tmp) / f'rtf_{k}.mcap'))
             rtf['none'].append(bench_rtf(args.duration))
             rtf['half'].append(bench_rtf(args.duration, Path(tmp) / f'rtf_half_{k}.mcap',
@@ -306,7 +302,6 @@ def main(argv=None):
               f'{parts[key] / solver:10.1%}')
     print(f'modes: one recomputation (eigensolve) {parts["modes"] * 1e3:.3f} ms; '
           f'{parts["recomputations"]} recomputations over the {args.steps} samples')
-    dt = parts['dt']
 
     def runs(key):
         return ', '.join(f'{v:.1f}x' for v in rtf[key])

@@ -140,3 +140,8 @@ def test_single_rotation_exp_and_log_equal_the_numpy_reference():
         np.testing.assert_array_equal(log_so3(R_ref), log_so3_one(R_ref))
     assert worst_exp <= 2 * np.finfo(float).eps
     assert worst_log <= 2 * np.finfo(float).eps * np.pi
+    # One quaternion (its scalar path) against the same quaternion in a stack of one (the
+    # array path): the same arithmetic, so the same bits; unnormalised inputs included.
+    quats = rng.standard_normal((500, 4)) * 10.0 ** rng.uniform(-3.0, 3.0, (500, 1))
+    for q in quats:
+        np.testing.assert_array_equal(dcm_from_quat(q), dcm_from_quat(q[None])[0])

@@ -76,8 +76,8 @@ class CdrTemplate:
     def fill(self, values, ns):
         """Return the serialized message with ``values`` (``{name: array}``) stamped ``ns``.
 
-        ``values`` must have the slots' shapes (what :meth:`matches` checks); ``ns`` >= 0
-        [ns] goes into every header stamp.
+        ``values`` must have the slots' shapes (their :func:`signature` is the template's);
+        ``ns`` >= 0 [ns] goes into every header stamp.
         """
         f8 = self._f8
         for name, index in self._slots:
@@ -87,11 +87,6 @@ class CdrTemplate:
             self._u4[self.stamp_index] = sec
             self._u4[self._nanosec_index] = nanosec
         return bytes(self._buf)
-
-    def matches(self, values):
-        """Return True if ``values`` have this template's slots and shapes."""
-        return (len(values) == len(self.names)
-                and all(np.shape(values[name]) == self.shapes[name] for name in self.names))
 
 
 def signature(values):
@@ -154,11 +149,6 @@ def probe(build, values, ns, stamped=True):
     return template
 
 
-def _same_shapes(sig, values):
-    """Return True if ``values`` have the slots and shapes of the signature ``sig``."""
-    return sig == tuple((name, np.shape(value)) for name, value in values.items())
-
-
 class TemplateCache:
     """Templates by topic key and slot shapes; the ordinary path where none can be made.
 
@@ -176,11 +166,11 @@ class TemplateCache:
 
     def serialize(self, key, build, values, ns, stamped=True):
         """Return the CDR bytes of the message ``build(values, ns)`` (see :func:`probe`)."""
+        sig = signature(values)
         last = self._last.get(key)
-        if last is not None and _same_shapes(last[0], values):
+        if last is not None and last[0] == sig:
             template = last[1]
         else:
-            sig = signature(values)
             template = self._templates.get((key, sig), False)
             if template is False:
                 template = self._templates[(key, sig)] = probe(build, values, ns, stamped)
@@ -190,8 +180,3 @@ class TemplateCache:
             return serialize_message(build(values, ns))
         self.filled += 1
         return template.fill(values, ns)
-
-    def clear(self):
-        """Forget every template (the next message of each key probes again)."""
-        self._templates.clear()
-        self._last.clear()

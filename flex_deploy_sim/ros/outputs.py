@@ -152,10 +152,10 @@ class ModalTracker:
         rigid = None
         if model.has_hub and not model.rigid:
             # The rigid configuration at these angles: the same while the hinges hold still.
-            key = (id(model), angles.tobytes())
+            if self._pose is None or self._pose.model is not model:
+                self._pose, self._rigid_key = RigidPose(model), None
+            key = angles.tobytes()
             if key != self._rigid_key:
-                if self._pose is None or self._pose.model is not model:
-                    self._pose = RigidPose(model)
                 self._rigid, self._rigid_key = self._pose(angles), key
             rigid = self._rigid
         return b.frequencies, modal_amplitudes(b, model, sim.state, sim.inputs, rigid)
