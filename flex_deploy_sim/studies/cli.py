@@ -52,62 +52,121 @@ def _cmd_info(args):
     return 0
 
 
-def summarize_recording(path):
-    """Return a short text summary of an MCAP recording made by ``sim_node`` or ``--mcap``."""
-    import math
+#: Exit codes of ``summary``: a valid file; a truncated one (readable up to its cut, which
+#: ``recover`` repairs); a corrupt, empty or unreadable one.
+SUMMARY_VALID, SUMMARY_ERROR, SUMMARY_TRUNCATED = 0, 1, 3
 
+
+def _final_states(scan, records):
+    """Count the messages of ``records``; return the last odometry, joint state, peak effort."""
     from rclpy.serialization import deserialize_message
 
-    from flex_deploy_sim.recording import recorder
     from flex_deploy_sim.ros.replay import message_class
 
-    counts = {}
-    t_first = t_last = None
     last = {}
     peak_effort = None
-    for topic, msg_type, log_ns, data, _ in recorder.read_messages(path):
-        counts[topic] = counts.get(topic, 0) + 1
-        t_first = log_ns if t_first is None else min(t_first, log_ns)
-        t_last = log_ns if t_last is None else max(t_last, log_ns)
-        if topic.endswith('/joint_states') or topic.endswith('/hub/odometry'):
-            msg = deserialize_message(data, message_class(msg_type))
-            last[topic.rsplit('/', 1)[-1]] = msg
-            if topic.endswith('/joint_states') and len(msg.effort):
-                e = [abs(v) for v in msg.effort]
-                peak_effort = e if peak_effort is None else [max(a, b)
-                                                             for a, b in zip(peak_effort, e)]
-    meta = recorder.read_metadata(path)
+    for record in records:
+        if type(record).__name__ != 'Message':
+            continue
+        channel = scan.channels[record.channel_id]
+        kind = channel.topic.rsplit('/', 1)[-1]
+        if not (channel.topic.endswith('/joint_states')
+                or channel.topic.endswith('/hub/odometry')):
+            continue
+        schema = scan.schemas.get(channel.schema_id)
+        try:
+            msg = deserialize_message(record.data, message_class(schema.name))
+        except Exception:   # a type not installed, bytes of another type: no final state
+            continue
+        last[kind] = msg
+        if kind == 'joint_states' and len(msg.effort):
+            e = [abs(v) for v in msg.effort]
+            peak_effort = e if peak_effort is None else [max(a, b)
+                                                         for a, b in zip(peak_effort, e)]
+    return last.get('odometry'), last.get('joint_states'), peak_effort
+
+
+def summarize_recording(path):
+    """Return ``(text, scan)``: the summary of an MCAP recording and its check.
+
+    ``text`` (for stdout): the topics, message counts, sim-time span, final hub attitude,
+    hinge angles and peak torques of the messages that could be read; ``scan``: the
+    :class:`~flex_deploy_sim.recording.scan.McapScan` saying whether the file is valid,
+    truncated, corrupt or empty, and where.
+
+    :raises RecordingError: the file cannot be opened.
+    """
+    import math
+
+    from flex_deploy_sim.recording.scan import McapScan
+
+    scan = McapScan(path)
+    odom, js, peak_effort = _final_states(scan, scan.records())
+    counts = scan.topic_counts
+    meta = {record.name: dict(record.metadata) for record in scan.metadata}
     lines = [f'recording {path}']
     if 'package' in meta:
         lines.append(f'  written by {meta["package"].get("name", "?")} '
                      f'{meta["package"].get("version", "?")}')
-    if t_first is not None:
-        lines.append(f'  sim time {t_first * 1e-9:g} s to {t_last * 1e-9:g} s, '
-                     f'{sum(counts.values())} messages on {len(counts)} topics')
+    if scan.start_ns is not None:
+        lines.append(f'  sim time {scan.start_ns * 1e-9:g} s to {scan.end_ns * 1e-9:g} s, '
+                     f'{scan.message_count} messages on {len(counts)} topics')
+    else:
+        lines.append('  no messages')
     for topic in sorted(counts):
         lines.append(f'    {topic}: {counts[topic]}')
-    odom = last.get('odometry')
     if odom is not None:
         q = odom.pose.pose.orientation
         yaw = 2.0 * math.atan2(q.z, q.w)
         lines.append(f'  final hub attitude: rotation about z {yaw:+.6f} rad (wrapped)')
-    js = last.get('joint_states')
     if js is not None:
         for k, name in enumerate(js.name):
             peak = f', peak |torque| {peak_effort[k]:.6g} N m' if peak_effort else ''
             lines.append(f'  {name}: final angle {js.position[k]:.6f} rad{peak}')
-    return '\n'.join(lines)
+    return '\n'.join(lines), scan
+
+
+def _scan_verdict(scan):
+    """Return ``(exit code, stderr text or None)`` of a finished scan (``summary``)."""
+    from flex_deploy_sim.recording import scan as scan_mod
+
+    path = scan.path
+    if scan.status == scan_mod.VALID:
+        return SUMMARY_VALID, None
+    if scan.status == scan_mod.TRUNCATED:
+        last = ('none' if scan.end_ns is None
+                else f'the last logged at t = {scan.end_ns * 1e-9:g} s')
+        return SUMMARY_TRUNCATED, (
+            f'warning: {path}: truncated: {scan.problem}. {scan.message_count} messages '
+            f'recovered ({last}); `python -m flex_deploy_sim recover {path} OUT.mcap` '
+            'writes them to a complete, indexed file')
+    if scan.status == scan_mod.EMPTY:
+        return SUMMARY_ERROR, f'error: {path}: empty: {scan.problem}'
+    return SUMMARY_ERROR, (
+        f'error: {path}: corrupt: {scan.problem}; the {scan.message_count} messages before '
+        'it are counted above')
 
 
 def _cmd_summary(args):
-    """Print the summary of a recording; return 0, or 1 when it cannot be read."""
+    """Print the summary of a recording on stdout, its problems on stderr; return the code.
+
+    0: a valid file; 3: truncated (a warning; the counts are of the messages before the
+    cut); 1: corrupt (naming the byte offset), empty, or not readable.
+    """
+    import sys
+
     from flex_deploy_sim.errors import RecordingError
     try:
-        print(summarize_recording(args.recording))
+        text, scan = summarize_recording(args.recording)
     except RecordingError as exc:
-        print(f'error: {exc}')
-        return 1
-    return 0
+        print(f'error: {exc}', file=sys.stderr)
+        return SUMMARY_ERROR
+    print(text)
+    code, problem = _scan_verdict(scan)
+    if problem is not None:
+        sys.stdout.flush()
+        print(problem, file=sys.stderr)
+    return code
 
 
 def _add_optional_commands(subparsers):
