@@ -43,6 +43,8 @@
   <!-- ament_flake8's configuration is what setup.cfg mirrors (test/test_lint.py) -->
   <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <!-- rosbags (pip key in rosdep's python.yaml): the tests' independent reader of recordings -->
+  <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-flake8-docstrings</test_depend>
   <test_depend>python3-flake8-quotes</test_depend>

@@ -21,6 +21,7 @@ import sys
 import time
 
 from fault_harness import child_env, file_size_limit, run_cli
+from mcap.reader import make_reader
 import pytest
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
@@ -28,6 +29,7 @@ from std_msgs.msg import String
 from flex_deploy_sim.errors import RecordingError, ScenarioError
 from flex_deploy_sim.recording import recorder
 from flex_deploy_sim.recording.recorder import McapRecorder
+from flex_deploy_sim.recording.recover import recover
 from flex_deploy_sim.simulation import Simulation
 from flex_deploy_sim.solver.integrators import StepReport
 from flex_deploy_sim.studies.batch import csv_header
@@ -252,6 +254,8 @@ _RECORD_UNTIL_KILLED = (
 def test_sigkill_loses_at_most_the_flush_period(tmp_path):
     """A recorder killed with SIGKILL keeps every message older than flush_period (+0.7 s).
 
+    ``recover`` rewrites the killed file into one mcap's indexed reader opens, with them all.
+
     Messages every 5 ms, stamped with the (system-wide) monotonic clock; chunks of 768 KiB
     would take minutes to fill, so without the flush period nothing would be kept.
     """
@@ -275,6 +279,15 @@ def test_sigkill_loses_at_most_the_flush_period(tmp_path):
     assert values == [str(i) for i in range(len(values))] and values
     lost_s = (killed_ns - messages[-1][2]) * 1e-9
     assert lost_s <= period + margin, lost_s
+    # mcap's indexed reader cannot open the killed file; recover makes one that it reads.
+    with open(path, 'rb') as stream, pytest.raises(Exception):
+        list(make_reader(stream).iter_messages())
+    recovered = tmp_path / 'recovered.mcap'
+    assert recover(path, recovered).message_count == len(messages)
+    with open(recovered, 'rb') as stream:
+        got = [deserialize_message(m.data, String).data
+               for _, _, m in make_reader(stream).iter_messages()]
+    assert got == values
 
 
 def test_a_file_cut_anywhere_reads_as_a_prefix(tmp_path):

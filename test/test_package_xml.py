@@ -20,6 +20,7 @@ ROSDEP_KEYS = {
     'mcap': 'mcap-ros2-support',        # no key of its own; mcap-ros2-support requires it
     'mcap_ros2': 'mcap-ros2-support',   # pip key
     'pytest': 'python3-pytest',
+    'rosbags': 'python3-rosbags-pip',   # pip key, test only
 }
 #: Imported only when present (each import sits in a try or behind an option): no key.
 OPTIONAL = {'threadpoolctl', 'tqdm', 'distributed'}

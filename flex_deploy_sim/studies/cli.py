@@ -3,8 +3,11 @@
 Sub-commands:
 
 - ``info``: print the version and the bundled scenarios.
-- ``summary RUN.mcap``: print what a recording holds (topics, counts, sim-time span) and the
-  final hub angle, hinge angles and peak hinge torques.
+- ``summary RUN.mcap``: check a recording (valid, truncated, corrupt, empty) and print what
+  it holds (topics, counts, sim-time span) and the final hub angle, hinge angles and peak
+  hinge torques; exit 0 (valid), 3 (truncated) or 1 (corrupt, empty, unreadable).
+- ``recover IN OUT``: rewrite a killed or damaged recording into a valid, indexed MCAP
+  (:mod:`flex_deploy_sim.recording.recover`).
 - ``simulate``: provided by :mod:`flex_deploy_sim.studies.batch` (the FE core) when that module
   exists; it registers itself through ``batch.add_parser(subparsers)``.
 - ``modes SCENARIO``: the lowest modes and their kinds
@@ -169,6 +172,25 @@ def _cmd_summary(args):
     return code
 
 
+def _cmd_recover(args):
+    """Rewrite a killed or damaged recording into a valid one; return 0, or 1 if not."""
+    import sys
+
+    from flex_deploy_sim.errors import RecordingError
+    from flex_deploy_sim.recording.recover import recover
+    try:
+        result = recover(args.recording, args.output, overwrite=args.overwrite)
+    except RecordingError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 1
+    print(result.text())
+    if result.problem is not None:
+        sys.stdout.flush()
+        print(f'warning: {result.source}: {result.status}: {result.problem}; what follows '
+              'is not in the output', file=sys.stderr)
+    return 0
+
+
 def _add_optional_commands(subparsers):
     """Register sub-commands of modules that may not exist yet (``batch``: ``simulate``)."""
     if importlib.util.find_spec('flex_deploy_sim.studies.batch') is not None:
@@ -189,6 +211,12 @@ def build_parser():
     summary = subparsers.add_parser('summary', help='summarise an MCAP recording')
     summary.add_argument('recording', help='the .mcap file')
     summary.set_defaults(func=_cmd_summary)
+    recover = subparsers.add_parser(
+        'recover', help='rewrite a killed or damaged MCAP recording into a valid, indexed one')
+    recover.add_argument('recording', help='the .mcap file to read (or its bag folder)')
+    recover.add_argument('output', help='the .mcap file to write (or a bag folder)')
+    recover.add_argument('--overwrite', action='store_true', help='replace an existing output')
+    recover.set_defaults(func=_cmd_recover)
     _add_optional_commands(subparsers)
     modes_command.add_parser(subparsers)
     plot.add_parser(subparsers)
