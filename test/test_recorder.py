@@ -5,6 +5,8 @@ import gc
 import io
 import os
 from pathlib import Path
+import subprocess
+import sys
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -440,3 +442,60 @@ def test_the_fast_message_path_writes_the_file_mcap_writes(tmp_path, monkeypatch
     got = [(m.log_time, m.data) for _, _, m in make_reader(
         io.BytesIO(fast)).iter_messages(log_time_order=False)]
     assert sorted(got) == sorted((t_ns, data) for _, _, data, t_ns in payloads)
+
+
+_HOLD_LOCK = (
+    'import sys\n'
+    'from flex_deploy_sim.recording.recorder import McapRecorder\n'
+    'rec = McapRecorder(sys.argv[1], overwrite=True)\n'
+    'print("recording", flush=True)\n'
+    'sys.stdin.readline()\n'
+    'rec.close()\n')
+
+
+def test_a_second_writer_of_the_same_path_is_refused(tmp_path):
+    """Two recorders of one path with overwrite: the second raises, naming path and holder.
+
+    The first one's file stays a valid recording of its own messages; once it is closed the
+    path can be recorded to again.
+    """
+    path = tmp_path / 'shared.mcap'
+    first = McapRecorder(path, overwrite=True, chunk_size=1024)
+    first.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+    for i in range(100):
+        assert first.write('/clock', serialize_message(Clock(clock=_stamp(i))), i)
+    size = path.stat().st_size
+    assert size > 0
+    with pytest.raises(RecordingError) as info:
+        McapRecorder(path, overwrite=True)
+    text = str(info.value)
+    assert str(path) in text and f'pid {os.getpid()}' in text and 'locked' in text
+    assert info.value.errno == errno.EWOULDBLOCK
+    assert path.stat().st_size == size                   # not truncated by the refusal
+    assert first.close()
+    assert [t for _, _, t, _, _ in recorder.read_messages(path, strict=True)] == list(range(100))
+    with McapRecorder(path, overwrite=True):             # released on close
+        pass
+
+
+def test_a_writer_in_another_process_is_refused_by_pid(tmp_path):
+    """A recorder in a child process holds the path: this one is refused with its pid."""
+    from fault_harness import child_env
+    path = tmp_path / 'held.mcap'
+    child = subprocess.Popen([sys.executable, '-c', _HOLD_LOCK, str(path)],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                             env=child_env())
+    try:
+        assert child.stdout.readline().strip() == 'recording'
+        with pytest.raises(RecordingError, match=f'process {child.pid} is recording'):
+            McapRecorder(path, overwrite=True)
+        child.communicate('\n', timeout=30)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 0
+    with open(path, 'rb') as stream:                     # the child's file, finished by it
+        assert make_reader(stream).get_summary().statistics.message_count == 0
+    with McapRecorder(path, overwrite=True):             # released when the child exited
+        pass

@@ -36,6 +36,7 @@ rclpy is not imported here: the batch command records without a ROS graph.
 """
 
 import errno
+import fcntl
 import functools
 import json
 import os
@@ -366,9 +367,22 @@ class _UnbufferedFile:
     """
 
     def __init__(self, path, overwrite=False):
-        # 'xb' creates the file or fails if it exists, atomically: no recording is lost.
-        self._raw = open(path, 'wb' if overwrite else 'xb', buffering=0)
+        # O_EXCL creates the file or fails if it exists, atomically: no recording is lost.
+        # The file is truncated only once this writer holds its lock: a second writer of the
+        # same path fails on the lock and leaves the first one's file alone.
+        flags = os.O_WRONLY | os.O_CREAT | (0 if overwrite else os.O_EXCL)
+        fd = os.open(path, flags, 0o666)
+        try:
+            take_lock(fd, path)
+            os.ftruncate(fd, 0)
+            self._raw = open(fd, 'wb', buffering=0)
+        except BaseException:
+            os.close(fd)
+            raise
         self.name = str(path)
+
+    def fileno(self):
+        return self._raw.fileno()
 
     def write(self, data):
         view = memoryview(data)
@@ -392,6 +406,47 @@ class _UnbufferedFile:
         self._raw.close()
 
 
+def _lock_holder(fd):
+    """Return the pid holding a lock on the file of ``fd`` (Linux ``/proc/locks``), or None."""
+    st = os.fstat(fd)
+    device = f'{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}'
+    try:
+        with open('/proc/locks', encoding='ascii') as locks:
+            for line in locks:
+                fields = line.split()
+                # '1: FLOCK  ADVISORY  WRITE 12345 08:01:131 0 EOF' (a waiter has '->').
+                if len(fields) >= 6 and fields[1] == 'FLOCK' and fields[5] == device:
+                    return int(fields[4])
+    except (OSError, ValueError):
+        pass
+    return None
+
+
+def take_lock(fd, path):
+    """Take the exclusive advisory lock (``flock``) of the open recording ``fd``.
+
+    Every writer of a recording holds it from before the file is truncated until it is
+    closed (the OS releases it when the process ends, however it ends), so two writers
+    never share a file.
+
+    :raises RecordingError: another writer holds it (naming the path and, on Linux, the
+        holder's pid; errno EWOULDBLOCK), or the file system refuses locks.
+    """
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = _lock_holder(fd)
+        who = ('another writer' if holder is None else
+               f'this process (pid {holder})' if holder == os.getpid() else
+               f'process {holder}')
+        raise _os_failure(errno.EWOULDBLOCK, f'cannot record to {path}: {who} is recording '
+                          'to it (the file is locked); it is left untouched: choose another '
+                          'path, or stop that writer first') from None
+    except OSError as exc:
+        raise _os_failure(exc.errno, f'cannot record to {path}: cannot lock it: '
+                          f'{exc.strerror or exc}') from None
+
+
 def _checked_flush_period(value):
     """Return ``value`` as a float if it is a finite number >= 0, else raise RecordingError."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
@@ -406,6 +461,8 @@ def _open_recording(file_path, overwrite):
     try:
         file_path.parent.mkdir(parents=True, exist_ok=True)
         return _UnbufferedFile(file_path, overwrite)
+    except RecordingError:
+        raise
     except FileExistsError as exc:
         if file_path.exists():
             raise _os_failure(
@@ -780,13 +837,16 @@ class McapRecorder:
         is closed and written once its Message records (data plus 31 bytes each) reach it.
     :param compression: ``'none'`` (rosbag2's default), ``'zstd'`` or ``'lz4'``.
     :param overwrite: replace an existing file; by default an existing recording is never
-        touched and the constructor raises instead.
+        touched and the constructor raises instead. A file another writer is recording to
+        is never replaced: the recorder holds an exclusive ``flock`` on its file from before
+        truncating it until it is closed, and a second recorder of the path raises.
     :param flush_period: [wall s] close the open chunk and write it to the file once its
         first message is this old (checked on each :meth:`write`, and by
         :meth:`flush_if_due`), so a killed process loses at most this much; ``0`` closes
         chunks by size only (rosbag2's behaviour: up to one chunk lost). Default 1 s.
-    :raises RecordingError: the file exists (and ``overwrite`` is false), or the path cannot
-        be created or opened for writing, naming the path and the OS's reason; or
+    :raises RecordingError: the file exists (and ``overwrite`` is false), another writer
+        holds it (its lock: see :func:`take_lock`), or the path cannot be created or opened
+        for writing, naming the path and the OS's reason; or
         ``metadata``, ``chunk_size``, ``compression`` or ``flush_period`` is invalid.
     """
 
@@ -909,6 +969,32 @@ class McapRecorder:
     def finished_after_error(self):
         """True if, after a write failure, the file was cut back and finished (summary)."""
         return self._rec.finished_after_error
+
+    def file_missing(self):
+        """Return why the file is no longer at its path, or None while it is (or no file).
+
+        ``'removed'``: the file (or its folder) was deleted, so what is written goes to an
+        unlinked file and is lost when it is closed; ``'replaced by another file'``: the path
+        now names a different file. Two ``stat`` calls: cheap enough for every status.
+        """
+        rec = self._rec
+        if rec.file_path is None or not rec.is_open:
+            return None
+        try:
+            held = os.fstat(rec.stream.fileno())
+        except (OSError, ValueError, AttributeError):
+            return None
+        if held.st_nlink == 0:
+            return 'removed'
+        try:
+            named = os.stat(rec.file_path)
+        except (FileNotFoundError, NotADirectoryError):
+            return 'removed'
+        except OSError:
+            return None
+        if (named.st_dev, named.st_ino) != (held.st_dev, held.st_ino):
+            return 'replaced by another file'
+        return None
 
     # -- recording
 
@@ -1036,6 +1122,38 @@ class McapRecorder:
     def __exit__(self, *exc_info):
         self.close()
         return False
+
+
+class FileWatch:
+    """Whether a recorder's file is still at its path, checked at most once per period.
+
+    For a status published often: :meth:`check` calls ``McapRecorder.file_missing`` only
+    when ``period`` wall seconds have passed since its last call, and once the file is gone
+    keeps saying so. ``found``: True on the one call that found it gone.
+    """
+
+    def __init__(self):
+        self.warning = None
+        self.found = False
+        self._checked = None
+
+    def check(self, recorder, ns, now, period):
+        """Return ``'recording: file removed at t = ... s ...'`` once the file left, or None.
+
+        ``ns``: the sim time [ns] of the status (the time given in the warning); ``now``,
+        ``period``: wall seconds.
+        """
+        self.found = False
+        probe = getattr(recorder, 'file_missing', None)
+        if self.warning is None and probe is not None and (
+                self._checked is None or now - self._checked >= period):
+            self._checked = now
+            reason = probe()
+            if reason is not None:
+                self.found = True
+                self.warning = (f'recording: file {reason} at t = {ns * 1e-9:g} s (no longer '
+                                f'at {recorder.path}); the simulation goes on')
+        return self.warning
 
 
 # --------------------------------------------------------------------------- reading
@@ -1169,7 +1287,7 @@ def read_metadata(path):
 
 
 __all__ = [
-    'DEFAULT_CHUNK_SIZE', 'DEFAULT_FLUSH_PERIOD', 'McapRecorder', 'METADATA_VERSION',
+    'DEFAULT_CHUNK_SIZE', 'DEFAULT_FLUSH_PERIOD', 'FileWatch', 'McapRecorder', 'METADATA_VERSION',
     'msg_dependencies', 'parse_qos_yaml', 'qos_dict', 'qos_yaml', 'read_channels',
     'read_messages', 'read_metadata', 'schema_text', 'type_hash',
 ]

@@ -7,7 +7,8 @@ with the first and last sample of a run, and at once on events (failure, end of 
 pause, reset, a caught callback exception, a hub wrench timeout). ``run_state`` chooses its
 level and message, the first that applies of: a failed step (ERROR), an unexpected exception
 in a callback whose last call raised (ERROR, ``callback_guard``), a failed recording (ERROR,
-naming the file and the OS's reason), a hub wrench dropped by its timeout (WARN), behind
+naming the file and the OS's reason), a hub wrench dropped by its timeout or the recording's
+file removed from its path (WARN, ``recorder.FileWatch``), behind
 the requested real-time factor (WARN), paused, duration reached, running.
 ``NodeDiagnostics`` adds the key-values: the real-time factors and the state, the solver's
 (``outputs.solver_values``), the commands' counts (and every counter of the command intake's
@@ -18,6 +19,7 @@ scenario) and of the recording (its ``recorded messages`` are those that reached
 
 import time
 
+from flex_deploy_sim.recording.recorder import FileWatch
 from flex_deploy_sim.ros import outputs as out_mod
 from flex_deploy_sim.ros.callback_guard import describe
 
@@ -82,6 +84,7 @@ class NodeDiagnostics:
         self.node = node
         self.L0_N = L0_N
         self._recording_reported = False
+        self.file_watch = FileWatch()    # the recording's file removed from its path: WARN
         self._clock = clock
         self._last = None            # (wall s, level) of the last status published
         self.published = 0
@@ -97,19 +100,23 @@ class NodeDiagnostics:
         guard = getattr(node, 'guard', None)
         wrench = getattr(node, 'wrench', None)
         wrench_warn, wrench_text = wrench.status() if wrench is not None else (False, 'none')
+        now = self._clock()
+        period = node.cfg.get('diagnostics_period', 0.0)
+        ns = node.clock_ns() if ns is None else ns
+        warnings = [f'hub wrench {wrench_text}' if wrench_warn else None,
+                    self.file_watch.check(outputs.recorder, ns, now, period)]
+        if self.file_watch.found:
+            node.get_logger().warning(self.file_watch.warning)
         level, message = run_state(node.failure_status, outputs.recording_error, node.behind,
                                    node.paused, node.done,
                                    guard.active if guard is not None else None,
-                                   f'hub wrench {wrench_text}' if wrench_warn else None)
-        now = self._clock()
-        period = node.cfg.get('diagnostics_period', 0.0)
+                                   '; '.join(w for w in warnings if w) or None)
         if (periodic and period > 0.0 and self._last is not None and self._last[1] == level
                 and now - self._last[0] < period):
             return False
         self._last = (now, level)
         self.published += 1
         obs = node.sim.observe() if obs is None else obs
-        ns = node.clock_ns() if ns is None else ns
         # The state of the run itself: a callback's or the recording's error is not one.
         state = ('failed' if node.failure is not None
                  else run_state(None, None, node.behind, node.paused, node.done)[1])

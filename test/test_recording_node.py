@@ -1,0 +1,95 @@
+"""``sim_node``'s recording against other writers and a removed file (in process).
+
+A path another recorder is writing to is refused at start-up, naming the path and the
+holder, and the other file is left untouched. A recording whose folder is removed during
+the run turns the status to WARN ("recording: file removed at t = ... s") within one
+diagnostics period, and the simulation goes on.
+
+The scenario is Case 1 cut down to one element per bar and ``dt = 0.5 s``.
+"""
+
+import os
+import shutil
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+from ros_harness import RosEnv
+
+from flex_deploy_sim.errors import RecordingError
+from flex_deploy_sim.recording.recorder import McapRecorder
+from flex_deploy_sim.ros.sim_node import SimNode
+
+# Domains 200..229 (test_replay takes 100..199, the other node tests below 100).
+DOMAIN_ID = 200 + os.getpid() % 30
+TIMEOUT = 60.0
+SMALL = ['bars[0].elements=1', 'bars[1].elements=1', 'solver.dt=0.5']
+
+
+class Ros(RosEnv):
+    """A private context and executor for sim nodes."""
+
+    def __init__(self):
+        super().__init__(DOMAIN_ID, TIMEOUT)
+
+    def sim_node(self, **params):
+        params.setdefault('real_time_factor', 20.0)
+        params.setdefault('publish_period', 0.5)
+        params.setdefault('scenario_overrides', list(SMALL))
+        return self.add(SimNode(context=self.ctx, parameter_overrides=[
+            Parameter(name, value=value) for name, value in params.items()]))
+
+
+@pytest.fixture
+def ros():
+    env = Ros()
+    try:
+        yield env
+    finally:
+        env.close()
+
+
+def _status(node):
+    """Return the last published diagnostic status of ``node``: (level name, message, values)."""
+    _, data = node.outputs.last['diagnostics']
+    status = deserialize_message(data, DiagnosticArray).status[0]
+    level = {DiagnosticStatus.OK: 'ok', DiagnosticStatus.WARN: 'warn',
+             DiagnosticStatus.ERROR: 'error', DiagnosticStatus.STALE: 'stale'}[status.level]
+    return level, status.message, {kv.key: kv.value for kv in status.values}
+
+
+def test_a_path_being_recorded_to_is_refused_with_record_overwrite(ros, tmp_path):
+    path = tmp_path / 'busy.mcap'
+    with McapRecorder(path, overwrite=True, flush_period=0) as other:
+        other.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        other.flush()
+        before = path.read_bytes()
+        with pytest.raises(RecordingError) as info:
+            ros.sim_node(record_path=str(path), record_overwrite=True)
+        assert str(path) in str(info.value)
+        assert f'this process (pid {os.getpid()}) is recording to it' in str(info.value)
+        assert path.read_bytes() == before
+    assert other.error is None
+
+
+def test_a_removed_recording_is_a_warning_and_the_run_goes_on(ros, tmp_path):
+    folder = tmp_path / 'runs'
+    path = folder / 'run.mcap'
+    node = ros.sim_node(record_path=str(path), diagnostics_period=0.2, real_time_factor=5.0)
+    ros.spin_until(lambda: node.sim.t >= 2.0 and 'diagnostics' in node.outputs.last)
+    level, message, values = _status(node)
+    assert 'recording' not in message and values['recording'] == 'on', message
+    shutil.rmtree(folder)
+    t_removed = node.sim.t
+    ros.spin_until(lambda: 'recording: file' in _status(node)[1])
+    level, message, _ = _status(node)
+    assert level == 'warn'
+    assert message.startswith('recording: file removed at t = ')
+    found_s = float(message.split('t = ')[1].split(' s')[0])
+    assert t_removed <= found_s <= t_removed + 0.2 * node.cfg['real_time_factor'] + 0.5
+    assert str(path) in message
+    ros.spin_until(lambda: node.sim.t >= found_s + 2.0)          # the simulation goes on
+    assert node.failure is None and node.outputs.recording_error is None
+    assert _status(node)[:2] == ('warn', message)
+    assert not path.exists()
