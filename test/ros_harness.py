@@ -7,8 +7,20 @@ the executor until a condition holds or a deadline passes, and shuts everything 
 
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message
+
+LEVEL_NAMES = {DiagnosticStatus.OK: 'ok', DiagnosticStatus.WARN: 'warn',
+               DiagnosticStatus.ERROR: 'error', DiagnosticStatus.STALE: 'stale'}
+
+
+def last_status(node):
+    """Return ``(level name, message, {key: value})`` of a SimNode's last diagnostic status."""
+    _, data = node.outputs.last['diagnostics']
+    status = deserialize_message(data, DiagnosticArray).status[0]
+    return LEVEL_NAMES[status.level], status.message, {kv.key: kv.value for kv in status.values}
 
 
 class RosEnv:

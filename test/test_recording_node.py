@@ -11,11 +11,9 @@ The scenario is Case 1 cut down to one element per bar and ``dt = 0.5 s``.
 import os
 import shutil
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
-from ros_harness import RosEnv
+from ros_harness import last_status, RosEnv
 
 from flex_deploy_sim.errors import RecordingError
 from flex_deploy_sim.recording.recorder import McapRecorder
@@ -44,19 +42,8 @@ class Ros(RosEnv):
 @pytest.fixture
 def ros():
     env = Ros()
-    try:
-        yield env
-    finally:
-        env.close()
-
-
-def _status(node):
-    """Return the last published diagnostic status of ``node``: (level name, message, values)."""
-    _, data = node.outputs.last['diagnostics']
-    status = deserialize_message(data, DiagnosticArray).status[0]
-    level = {DiagnosticStatus.OK: 'ok', DiagnosticStatus.WARN: 'warn',
-             DiagnosticStatus.ERROR: 'error', DiagnosticStatus.STALE: 'stale'}[status.level]
-    return level, status.message, {kv.key: kv.value for kv in status.values}
+    yield env           # torn down whether the test passed or not
+    env.close()
 
 
 def test_a_path_being_recorded_to_is_refused_with_record_overwrite(ros, tmp_path):
@@ -78,12 +65,12 @@ def test_a_removed_recording_is_a_warning_and_the_run_goes_on(ros, tmp_path):
     path = folder / 'run.mcap'
     node = ros.sim_node(record_path=str(path), diagnostics_period=0.2, real_time_factor=5.0)
     ros.spin_until(lambda: node.sim.t >= 2.0 and 'diagnostics' in node.outputs.last)
-    level, message, values = _status(node)
+    level, message, values = last_status(node)
     assert 'recording' not in message and values['recording'] == 'on', message
     shutil.rmtree(folder)
     t_removed = node.sim.t
-    ros.spin_until(lambda: 'recording: file' in _status(node)[1])
-    level, message, _ = _status(node)
+    ros.spin_until(lambda: 'recording: file' in last_status(node)[1])
+    level, message, _ = last_status(node)
     assert level == 'warn'
     assert message.startswith('recording: file removed at t = ')
     found_s = float(message.split('t = ')[1].split(' s')[0])
@@ -91,5 +78,5 @@ def test_a_removed_recording_is_a_warning_and_the_run_goes_on(ros, tmp_path):
     assert str(path) in message
     ros.spin_until(lambda: node.sim.t >= found_s + 2.0)          # the simulation goes on
     assert node.failure is None and node.outputs.recording_error is None
-    assert _status(node)[:2] == ('warn', message)
+    assert last_status(node)[:2] == ('warn', message)
     assert not path.exists()
