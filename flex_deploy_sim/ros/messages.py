@@ -12,7 +12,9 @@ at t = 0 and z the orbit normal, so ``dcm_NO = rotation about z by n t`` (n the 
 """
 
 from dataclasses import dataclass
+import importlib
 import math
+import struct
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -244,3 +246,77 @@ def _text(value):
     if isinstance(value, float):
         return repr(value)
     return str(value)
+
+
+# -------------------------------------------------------------------- the CDR length used
+
+#: Sizes (= XCDR1 alignments) of the .msg primitive types.
+_PRIMITIVE_SIZES = {
+    'boolean': 1, 'octet': 1, 'char': 1, 'uint8': 1, 'int8': 1, 'uint16': 2, 'int16': 2,
+    'uint32': 4, 'int32': 4, 'float': 4, 'uint64': 8, 'int64': 8, 'double': 8,
+    'long double': 8, 'wchar': 2}
+_U32 = struct.Struct('<I')
+
+
+def _align(pos, size):
+    return pos + (-pos % size)
+
+
+def _walk(slot_types, body, pos):
+    """Return the offset in ``body`` (the CDR after its 4-byte header) after the fields."""
+    for slot in slot_types:
+        pos = _walk_one(slot, body, pos)
+    return pos
+
+
+def _walk_one(slot, body, pos):
+    kind = type(slot).__name__
+    if kind == 'BasicType':
+        size = _PRIMITIVE_SIZES[slot.typename]
+        return _align(pos, size) + size
+    if kind in ('UnboundedString', 'BoundedString'):
+        pos = _align(pos, 4)
+        return pos + 4 + _U32.unpack_from(body, pos)[0]
+    if kind == 'NamespacedType':
+        module = importlib.import_module('.'.join(slot.namespaces))
+        return _walk(getattr(module, slot.name).SLOT_TYPES, body, pos)
+    if kind in ('UnboundedSequence', 'BoundedSequence', 'Array'):
+        if kind == 'Array':
+            count = slot.size
+        else:
+            pos = _align(pos, 4)
+            count = _U32.unpack_from(body, pos)[0]
+            pos += 4
+        item = slot.value_type
+        if type(item).__name__ == 'BasicType' and count:
+            size = _PRIMITIVE_SIZES[item.typename]
+            return _align(pos, size) + count * size
+        for _ in range(count):
+            pos = _walk_one(item, body, pos)
+        return pos
+    raise ValueError(f'no CDR length rule for a field of type {kind}')
+
+
+def cdr_trimmed(data, msg_class):
+    """Return the CDR bytes ``data`` of a ``msg_class`` message without the bytes past its end.
+
+    rclpy's ``serialize_message`` (rmw_fastrtps_cpp's ``rmw_serialize``) returns the size
+    the type support estimates rather than what its serializer wrote, and the estimate
+    aligns an empty ``float64[]`` to 8 bytes although nothing follows the length: a
+    message ending in such fields (a JointState without joints, an empty Float64MultiArray)
+    carries 4 to 8 bytes more than its encoding, never written (not zeros). Readers that
+    check the length (rosbags: at most 3 bytes of final padding, as the encapsulation's
+    options allow) refuse it. The result ends at the last field, padded with zeros to a
+    multiple of 4 (as XCDR1 pads a payload); every reader decodes it to the same message.
+    ``data`` comes back unchanged if it has nothing to cut, or is not little-endian CDR.
+    """
+    if len(data) < 4 or bytes(data[:2]) != b'\x00\x01':
+        return data
+    try:
+        used = 4 + _walk(msg_class.SLOT_TYPES, memoryview(data)[4:], 0)
+    except (struct.error, ValueError, KeyError, ImportError, AttributeError):
+        return data
+    end = _align(used, 4)
+    if end >= len(data):
+        return data
+    return bytes(data[:used]) + bytes(end - used)

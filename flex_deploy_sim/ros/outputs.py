@@ -268,9 +268,12 @@ class Outputs:
         fields (what a template needs, :func:`~flex_deploy_sim.ros.cdr_template.probe`);
         ``stamped``: the message carries ``ns`` in its header stamps.
         """
-        if self.templates is None:
-            return self.emit(key, build(values, ns), ns)
-        return self._send(key, self.templates.serialize(key, build, values, ns, stamped), ns)
+        msg = build(values, ns) if self.templates is None else None
+        data = (serialize_message(msg) if msg is not None
+                else self.templates.serialize(key, build, values, ns, stamped))
+        if any(not len(v) for v in values.values()):    # an empty float64[]: cdr_trimmed
+            data = messages.cdr_trimmed(data, type(build(values, ns) if msg is None else msg))
+        return self._send(key, data, ns)
 
     def _send(self, key, data, ns):
         publisher = self.publishers.get(key)
