@@ -1,6 +1,7 @@
 """Launch-free tests of ``replay``: republish a recording to a subscriber in the same process."""
 
 import os
+import re
 
 from builtin_interfaces.msg import Time
 import pytest
@@ -12,6 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from flex_deploy_sim.errors import RecordingError
+from flex_deploy_sim.recording import recorder
 from flex_deploy_sim.recording.recorder import McapRecorder, qos_dict
 from flex_deploy_sim.ros import replay
 
@@ -246,3 +248,49 @@ def test_the_subscriber_wait_skips_the_command_inputs_and_takes_a_named_list(ros
     assert not named.wait_for_subscribers(executor)
     with pytest.raises(RecordingError, match='/nowhere'):
         replay.Replayer(node, str(path), wait_subscribers=1, wait_topics=['/nowhere'])
+
+
+def _damaged_recordings(tmp_path):
+    """Return ``{kind: path}``: a recording cut in half, one with a CRC-bad chunk, empties."""
+    whole = tmp_path / 'whole.mcap'
+    with McapRecorder(whole, chunk_size=1024, flush_period=0) as rec:
+        rec.add_topic('/flex_deploy_sim/joint_states', 'sensor_msgs/msg/JointState')
+        for i in range(N_MESSAGES):
+            t_ns = T0_NS + i * SPACING_NS
+            rec.write('/flex_deploy_sim/joint_states', serialize_message(_joint_state(i, t_ns)),
+                      t_ns)
+    data = whole.read_bytes()
+    last = serialize_message(_joint_state(N_MESSAGES - 1, T0_NS + (N_MESSAGES - 1) * SPACING_NS))
+    flipped = bytearray(data)
+    flipped[data.rindex(last[-16:]) + 3] ^= 0xFF      # a hinge effort in the last chunk
+    files = {'truncated': data[:len(data) // 2], 'corrupt': bytes(flipped), 'empty': b'',
+             'magic only': data[:8]}
+    paths = {}
+    for kind, content in files.items():
+        paths[kind] = tmp_path / f'{kind.replace(" ", "_")}.mcap'
+        paths[kind].write_bytes(content)
+    return paths
+
+
+@pytest.mark.parametrize('kind, needle', [('corrupt', 'CRC mismatch'), ('empty', '0 bytes'),
+                                          ('magic only', 'only 8 bytes')])
+def test_main_refuses_corrupt_and_empty_recordings(tmp_path, capsys, kind, needle):
+    """Exit 1 and the reason (the byte offset of a corrupt chunk); nothing is replayed."""
+    path = _damaged_recordings(tmp_path)[kind]
+    assert replay.main([str(path), '--rate', '50']) == replay.EXIT_ERROR
+    out, err = capsys.readouterr()
+    assert err.startswith(f'replay: {path}: ') and needle in err and out == ''
+    if kind == 'corrupt':
+        assert re.search(r'Chunk at byte \d+', err) and 'recover' in err
+
+
+def test_main_replays_the_readable_part_of_a_truncated_recording(tmp_path, capsys):
+    """A file cut in half: a warning with the count and time, the messages before the cut."""
+    path = _damaged_recordings(tmp_path)['truncated']
+    readable = list(recorder.read_messages(path))
+    assert 0 < len(readable) < N_MESSAGES
+    assert replay.main([str(path), '--rate', '50']) == replay.EXIT_OK
+    out, err = capsys.readouterr()
+    assert err.startswith(f'replay: warning: {path}: truncated')
+    assert f'replaying the {len(readable)} messages before the cut' in err
+    assert f'replayed {path}: {len(readable)} messages' in out

@@ -18,8 +18,11 @@ Before the first message the replay waits until each topic it waits on has
 replayed topic except the simulator's command inputs (``~/hinge_targets``,
 ``~/hinge_trajectory``, ``~/hinge_commands``, ``~/hub/wrench``: only a running simulator
 subscribes to those) and ``/clock``. At the end
-it prints the number of messages published per topic. A missing or unreadable file is an
-error (exit code 1); Ctrl-C ends the replay cleanly (exit code 0).
+it prints the number of messages published per topic. The file is checked first
+(:func:`readable`): a missing, empty, corrupt (a CRC mismatch, a bad record: the byte
+offset is named) or non-MCAP file is an error (exit code 1) and nothing is replayed; a
+truncated one (a killed recorder) replays the messages before the cut, with a warning.
+Ctrl-C ends the replay cleanly (exit code 0).
 """
 
 import argparse
@@ -348,6 +351,31 @@ class Replayer:
         return '\n'.join(lines)
 
 
+def readable(path):
+    """Check ``path`` (``recording.scan``) before a replay; say on stderr what is wrong.
+
+    Return True for a valid file and for a truncated one (a warning: the messages before
+    the cut are replayed, up to the time given), False for a corrupt or empty one (an error
+    naming the byte offset).
+
+    :raises RecordingError: the file cannot be opened.
+    """
+    from flex_deploy_sim.recording import scan as scan_mod
+    check = scan_mod.scan(path)
+    if check.status == scan_mod.VALID:
+        return True
+    if check.status == scan_mod.TRUNCATED:
+        last = '' if check.end_ns is None else f', up to t = {check.end_ns * 1e-9:g} s'
+        print(f'replay: warning: {path}: truncated: {check.problem}; replaying the '
+              f'{check.message_count} messages before the cut{last}', file=sys.stderr)
+        return True
+    advice = ('' if check.status == scan_mod.EMPTY else
+              f'; `python -m flex_deploy_sim recover {path} OUT.mcap` keeps the '
+              f'{check.message_count} messages before it')
+    print(f'replay: {path}: {check.status}: {check.problem}{advice}', file=sys.stderr)
+    return False
+
+
 def main(argv=None):
     """Run ``replay``: parse the arguments, replay the file, print the summary."""
     if argv is None:
@@ -356,6 +384,8 @@ def main(argv=None):
     from rclpy.utilities import remove_ros_args
     args = build_parser().parse_args(remove_ros_args(['replay'] + argv)[1:])
     try:
+        if not readable(args.mcap):
+            return EXIT_ERROR
         channels = recorder.read_channels(args.mcap)
     except RecordingError as exc:
         print(f'replay: {exc}', file=sys.stderr)
