@@ -3,7 +3,8 @@
 A path another recorder is writing to is refused at start-up, naming the path and the
 holder, and the other file is left untouched. A recording whose folder is removed during
 the run turns the status to WARN ("recording: file removed at t = ... s") within one
-diagnostics period, and the simulation goes on.
+diagnostics period, and the simulation goes on. ``replay_commands`` refuses a recording of
+another scenario (naming both, and the settings that differ) and an empty file.
 
 The scenario is Case 1 cut down to one element per bar and ``dt = 0.5 s``.
 """
@@ -17,6 +18,7 @@ from ros_harness import last_status, RosEnv
 
 from flex_deploy_sim.errors import RecordingError
 from flex_deploy_sim.recording.recorder import McapRecorder
+from flex_deploy_sim.ros.node_parameters import NodeConfigError
 from flex_deploy_sim.ros.sim_node import SimNode
 
 # Domains 200..229 (test_replay takes 100..199, the other node tests below 100).
@@ -80,3 +82,34 @@ def test_a_removed_recording_is_a_warning_and_the_run_goes_on(ros, tmp_path):
     assert node.failure is None and node.outputs.recording_error is None
     assert last_status(node)[:2] == ('warn', message)
     assert not path.exists()
+
+
+def _recording_of(path, scenario, overrides):
+    """Write a command-less recording whose metadata is that of ``scenario`` + overrides."""
+    from flex_deploy_sim.ros.outputs import recording_metadata
+    from flex_deploy_sim.simulation import Simulation
+    with McapRecorder(path, metadata=recording_metadata(Simulation(scenario, overrides), {})):
+        pass
+    return str(path)
+
+
+def test_replay_commands_of_another_scenario_is_refused_naming_both(ros, tmp_path):
+    other = _recording_of(tmp_path / 'other.mcap', 'part1_hub_beam', ['model=rigid'])
+    with pytest.raises(NodeConfigError) as info:
+        ros.sim_node(replay_commands=other)
+    text = str(info.value)
+    assert other in text and "'part1_hub_beam'" in text and "'case1_2bar_L1_iratio5'" in text
+    settings = _recording_of(tmp_path / 'dt.mcap', 'case1_2bar_L1_iratio5',
+                             SMALL + ['solver.dt=0.25'])
+    with pytest.raises(NodeConfigError, match=r'solver\.dt: 0\.25 recorded, 0\.5 here'):
+        ros.sim_node(replay_commands=settings)
+    same = _recording_of(tmp_path / 'same.mcap', 'case1_2bar_L1_iratio5', SMALL)
+    node = ros.sim_node(replay_commands=same)
+    assert len(node.replay) == 0
+
+
+def test_replay_commands_of_a_damaged_file_is_refused(ros, tmp_path):
+    path = tmp_path / 'empty.mcap'
+    path.write_bytes(b'')
+    with pytest.raises(NodeConfigError, match='empty'):
+        ros.sim_node(replay_commands=str(path))

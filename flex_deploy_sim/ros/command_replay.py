@@ -4,14 +4,17 @@
 (``~/events``: ``reset``) of an MCAP recording, in time order; ``CommandReplay`` hands out
 those that are due at the published clock. The node applies a due command before the step
 that starts at its recorded time, and a reset at the clock it happened, so the same scenario,
-parameters and recording give the same steps (README, "re-simulation").
+parameters and recording give the same steps (README, "re-simulation"). A recording of
+another scenario (its ``scenario`` metadata differs from the node's) is refused.
 """
 
 from pathlib import Path
 
 from rclpy.serialization import deserialize_message
+import yaml
 
 from flex_deploy_sim.recording.recorder import read_messages, read_metadata
+from flex_deploy_sim.recording.scan import CORRUPT, EMPTY, scan, TRUNCATED
 from flex_deploy_sim.ros import outputs as out_mod
 from flex_deploy_sim.ros.node_commands import MESSAGE_CLASSES
 from flex_deploy_sim.ros.node_parameters import NodeConfigError
@@ -21,13 +24,25 @@ def load_replay(path, sim, logger):
     """Return the recorded commands of ``path`` as ``[(log ns, kind, msg, data)]``, by time.
 
     Empty when ``path`` is empty. ``kind``: a command kind or ``'events'``; ``msg``: the
-    decoded message; ``data``: its bytes. A missing file is a NodeConfigError; a recording
-    of another scenario than ``sim``'s is read too, with a warning on ``logger``.
+    decoded message; ``data``: its bytes. A truncated recording (a killed recorder) gives
+    the commands before its cut, with a warning on ``logger``.
+
+    :raises NodeConfigError: the file is missing, empty or corrupt, or it was recorded with
+        another scenario than ``sim``'s (naming both, and the settings that differ): its
+        commands would not reproduce the recording.
     """
     if not path:
         return []
     if not Path(path).exists():
         raise NodeConfigError(f'parameter replay_commands: no such file {path!r}')
+    check = scan(path)
+    if check.status in (CORRUPT, EMPTY):
+        raise NodeConfigError(f'parameter replay_commands: {path}: {check.status}: '
+                              f'{check.problem}')
+    if check.status == TRUNCATED:
+        logger.warning(f'replay_commands: {path}: truncated: {check.problem}; re-applying '
+                       'the commands recorded before the cut')
+    _check_scenario(path, read_metadata(path), sim)
     wanted = {}
     for kind, (rel, msg_type) in {**out_mod.COMMAND_TOPICS, **out_mod.EVENT_TOPICS}.items():
         wanted[rel[1:]] = (kind, msg_type)   # '/hinge_targets', '/events'
@@ -38,13 +53,46 @@ def load_replay(path, sim, logger):
                 msg = deserialize_message(data, MESSAGE_CLASSES[kind])
                 out.append((int(log_ns), kind, msg, bytes(data)))
     out.sort(key=lambda item: item[0])     # stable: file order at equal times
-    recorded = read_metadata(path).get('scenario', {}).get('yaml')
-    current = out_mod.recording_metadata(sim, {})['scenario']['yaml']
-    if recorded is not None and recorded != current:
-        logger.warning(
-            f'replay_commands: {path} was recorded with another scenario; the states '
-            f'will differ from the recording')
     return out
+
+
+def _flat(data, prefix=''):
+    """Return ``{dotted key: value}`` of nested dicts (lists as values)."""
+    if not isinstance(data, dict):
+        return {prefix: data}
+    out = {}
+    for key, value in data.items():
+        out.update(_flat(value, f'{prefix}.{key}' if prefix else str(key)))
+    return out
+
+
+def _check_scenario(path, metadata, sim):
+    """Raise NodeConfigError if the recording's scenario is not ``sim``'s (module doc)."""
+    text = metadata.get('scenario', {}).get('yaml')
+    if text is None:
+        return
+    # As the recorder wrote it (tuples become lists), so that the same scenario compares equal.
+    current = yaml.safe_load(out_mod.recording_metadata(sim, {})['scenario']['yaml'])
+    try:
+        recorded = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise NodeConfigError(f'parameter replay_commands: {path}: its scenario metadata is '
+                              f'not YAML ({exc})') from None
+    if not isinstance(recorded, dict):
+        recorded = {}
+    if recorded == current:
+        return
+    ours, theirs = _flat(current), _flat(recorded)
+    differ = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))
+    shown = ', '.join(f'{k}: {theirs.get(k)!r} recorded, {ours.get(k)!r} here'
+                      for k in differ[:5])
+    more = f' and {len(differ) - 5} more' if len(differ) > 5 else ''
+    raise NodeConfigError(
+        f'parameter replay_commands: {path} was recorded with scenario '
+        f'{recorded.get("name", "?")!r} and this node runs scenario '
+        f'{current.get("name", "?")!r}; its commands would not reproduce the recording '
+        f'(differences: {shown}{more}). Start the node with the scenario of the recording '
+        '(its YAML is the recording metadata "scenario") and scenario_overrides.')
 
 
 class CommandReplay:
