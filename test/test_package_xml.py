@@ -20,6 +20,7 @@ ROSDEP_KEYS = {
     'mcap': 'mcap-ros2-support',        # no key of its own; mcap-ros2-support requires it
     'mcap_ros2': 'mcap-ros2-support',   # pip key
     'pytest': 'python3-pytest',
+    'rosbags': 'python3-rosbags-pip',   # pip key, test only
 }
 #: Imported only when present (each import sits in a try or behind an option): no key.
 OPTIONAL = {'threadpoolctl', 'tqdm', 'distributed'}
@@ -33,6 +34,7 @@ ROS_PACKAGES = {'ament_flake8', 'rclpy', 'builtin_interfaces', 'rcl_interfaces',
                 'sensor_msgs', 'nav_msgs', 'trajectory_msgs', 'visualization_msgs',
                 'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs', 'ament_index_python'}
 LOCAL = {'flex_deploy_sim', 'references', 'ros_harness', 'fault_harness', 'test_package',
+         'recording_samples',
          'conftest'}
 
 
