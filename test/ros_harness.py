@@ -35,6 +35,14 @@ class RosEnv:
             assert time.monotonic() < deadline, 'condition not met before the deadline'
             self.executor.spin_once(timeout_sec=0.05)
 
+    def call(self, client, request):
+        """Call a service through ``client``; return the response (fail on a timeout)."""
+        assert client.wait_for_service(timeout_sec=self.timeout)
+        future = client.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=self.timeout)
+        assert future.done(), 'no service response before the deadline'
+        return future.result()
+
     def destroy(self, node):
         """Remove ``node`` from the executor and destroy it."""
         self.executor.remove_node(node)
@@ -47,3 +55,11 @@ class RosEnv:
             self.destroy(node)
         self.executor.shutdown()
         rclpy.shutdown(context=self.ctx)
+
+
+def closing(env):
+    """Yield ``env``, then close it (the body of a fixture that yields from it)."""
+    try:
+        yield env
+    finally:
+        env.close()

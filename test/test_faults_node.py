@@ -193,13 +193,6 @@ class Ros(RosEnv):
         return self.add(SimNode(context=self.ctx, parameter_overrides=[
             Parameter(name, value=value) for name, value in params.items()]))
 
-    def call(self, client, request):
-        assert client.wait_for_service(timeout_sec=TIMEOUT)
-        future = client.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=TIMEOUT)
-        assert future.done()
-        return future.result()
-
     def reset(self):
         return self.call(self.reset_client, Trigger.Request())
 
@@ -474,5 +467,7 @@ def test_exit_on_failure_and_record_flush_period_parameters(ros, tmp_path, faili
     assert node.set_parameters([Parameter('exit_on_failure', value=True)])[0].successful
     with pytest.raises(InvalidParameterValueException, match='record_flush_period'):
         ros.sim_node(record_flush_period=-1.0)           # the descriptor's range [0, inf]
-    with pytest.raises(NodeConfigError, match='record_flush_period must be finite'):
-        ros.sim_node(record_flush_period=float('inf'))
+    with pytest.raises(InvalidParameterValueException, match='record_flush_period'):
+        ros.sim_node(record_flush_period=float('inf'))     # beyond MAX_SECONDS
+    with pytest.raises(NodeConfigError, match='record_flush_period must be in'):
+        node_parameters.check_parameter('record_flush_period', 1e308)

@@ -5,13 +5,15 @@ rclpy's executor re-raises an exception from a timer, service or parameter callb
 callback: an exception (``Exception``, not ``KeyboardInterrupt`` or ``SystemExit``) is
 logged as ``<callback>: <Type>: <message>`` without its traceback, the first time for each
 callback and then at most once per ``log_interval`` wall seconds with the number of repeats
-left out; it is kept for the diagnostic status (``active``, ``values``) until the same
-callback next returns normally; and the callback's ``on_error`` gives what the executor gets
-instead (a service's response with ``success = False``, a parameter result with
-``successful = False``).
+left out (``error_safely``: if the logger itself raises, the line goes to stderr, so the
+guard's own handling cannot raise); it is kept for the diagnostic status (``active``,
+``values``) until the same callback next returns normally; and the callback's ``on_error``
+gives what the executor gets instead (a service's response with ``success = False``, a
+parameter result with ``successful = False``).
 """
 
 import functools
+import sys
 import time
 
 #: Wall seconds between two log lines of the same failing callback.
@@ -72,15 +74,28 @@ class CallbackGuard:
 
         return guarded
 
-    def caught(self, name, exc):
+    def caught(self, name, exc, log=True):
         """Count, remember and (rate-limited) log ``exc`` raised by callback ``name``.
 
-        Return ``'<name>: <Type>: <message>'``.
+        ``log``: False when the caller logged it already. Return ``'<name>: <Type>:
+        <message>'``. Never raises.
         """
+        try:
+            return self._caught(name, exc, log)
+        except Exception as inner:                        # noqa: B902 - the last defence
+            text = f'{name}: {type(exc).__name__}'
+            stderr_line(f'unexpected exception in {text}, and in reporting it: '
+                        f'{type(inner).__name__}')
+            self.latest = text
+            return text
+
+    def _caught(self, name, exc, log):
         text = f'{name}: {describe(exc)}'
         self.counts[name] = self.counts.get(name, 0) + 1
         self.last[name] = describe(exc)
         self.latest = text
+        if not log:
+            return text
         now = self.clock()
         at = self._logged_at.get(name)
         if at is not None and now - at < self.log_interval:
@@ -88,10 +103,14 @@ class CallbackGuard:
             return text
         repeats = self._suppressed.pop(name, 0)
         more = f' ({repeats} more since the last report)' if repeats else ''
-        self.logger.error(f'unexpected exception in {text}{more}; the node goes on')
+        error_safely(self.logger, f'unexpected exception in {text}{more}; the node goes on')
         self._logged_at[name] = now
         self.logged[name] = self.logged.get(name, 0) + 1
         return text
+
+    def returned(self, name):
+        """Note that callback ``name`` (not wrapped here) returned normally."""
+        self.last.pop(name, None)
 
     @property
     def active(self):
@@ -113,5 +132,37 @@ class CallbackGuard:
 
 def describe(exc):
     """Return ``'<Type>: <message>'`` of an exception (the type alone when it has none)."""
-    message = str(exc)
+    try:
+        message = str(exc)
+    except Exception:                                     # noqa: B902 - a broken __str__
+        message = '(its message cannot be shown)'
     return f'{type(exc).__name__}: {message}' if message else type(exc).__name__
+
+
+def stderr_line(text):
+    """Write ``text`` as one line to stderr; never raise (the last resort of a log line)."""
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except Exception:                                     # noqa: B902 - nowhere left to say it
+        pass
+
+
+def error_safely(logger, text):
+    """Log ``text`` with ``logger.error``; if that raises, write it to stderr with the reason.
+
+    rclpy's logger raises from a call site whose severity changed between calls, and any
+    logger can fail (a closed stream). rclpy keys that check on the line that calls it, so
+    each severity has its own function here (``warning_safely``), never a shared call.
+    """
+    try:
+        logger.error(text)
+    except Exception as exc:                              # noqa: B902 - the last defence
+        stderr_line(f'{text} (the logger failed: {type(exc).__name__})')
+
+
+def warning_safely(logger, text):
+    """Log ``text`` with ``logger.warning``; if that raises, write it to stderr (as above)."""
+    try:
+        logger.warning(text)
+    except Exception as exc:                              # noqa: B902 - the last defence
+        stderr_line(f'{text} (the logger failed: {type(exc).__name__})')

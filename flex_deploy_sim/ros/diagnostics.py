@@ -4,11 +4,14 @@ One status, named ``'<node name>: solver'`` (the diagnostic_updater convention, 
 simulators in a graph are told apart), published at its own rate: with a sample when
 ``diagnostics_period`` wall seconds have passed since the last one or its level changed,
 with the first and last sample of a run, and at once on events (failure, end of the run,
-pause, reset, a caught callback exception, a hub wrench timeout). ``run_state`` chooses its
-level and message, the first that applies of: a failed step (ERROR), an unexpected exception
-in a callback whose last call raised (ERROR, ``callback_guard``), a failed recording (ERROR,
-naming the file and the OS's reason), a hub wrench dropped by its timeout (WARN), behind
-the requested real-time factor (WARN), paused, duration reached, running.
+pause, reset, a caught callback exception, a hub wrench timeout). A steady-clock timer
+(``on_timer``, every ``diagnostics_period``, or ``IDLE_PERIOD`` when that is 0) publishes the
+status when no sample did for most of a period, so a paused, failed or finished node still
+reports at the diagnostics rate and a monitor that joins late sees its state. ``run_state``
+chooses its level and message, the first that applies of: a failed step (ERROR), an
+unexpected exception in a callback whose last call raised (ERROR, ``callback_guard``), a
+failed recording (ERROR, naming the file and the OS's reason), a hub wrench dropped by its
+timeout (WARN), behind the requested real-time factor (WARN), paused, duration reached, running.
 ``NodeDiagnostics`` adds the key-values: the real-time factors and the state, the solver's
 (``outputs.solver_values``), the commands' counts (and every counter of the command intake's
 ``stats()``), the hub wrench held, the mode recomputations, the callback exceptions;
@@ -20,6 +23,16 @@ import time
 
 from flex_deploy_sim.ros import outputs as out_mod
 from flex_deploy_sim.ros.callback_guard import describe
+
+#: The timer's period [wall s] when ``diagnostics_period`` is 0 (every sample).
+IDLE_PERIOD = 1.0
+#: The timer publishes when the last status is this fraction of its period old.
+TIMER_DUE = 0.9
+
+
+def timer_period(diagnostics_period):
+    """Return the diagnostics timer's period [wall s] for ``diagnostics_period`` [s]."""
+    return diagnostics_period if diagnostics_period > 0.0 else IDLE_PERIOD
 
 
 def run_state(failure, recording_error, behind, paused, done, callback_error=None,
@@ -85,6 +98,16 @@ class NodeDiagnostics:
         self._clock = clock
         self._last = None            # (wall s, level) of the last status published
         self.published = 0
+
+    def on_timer(self):
+        """Publish the current status unless one went out within most of the timer's period.
+
+        Returns True if published.
+        """
+        period = timer_period(self.node.cfg.get('diagnostics_period', 0.0))
+        if self._last is not None and self._clock() - self._last[0] < TIMER_DUE * period:
+            return False
+        return self.publish()
 
     def publish(self, obs=None, ns=None, periodic=False):
         """Publish the status of ``obs`` at ``ns`` [ns] (default: the current state, now).

@@ -46,6 +46,8 @@ from trajectory_msgs.msg import JointTrajectory
 from flex_deploy_sim.errors import CommandError
 from flex_deploy_sim.ros import messages
 from flex_deploy_sim.ros import outputs as out_mod
+from flex_deploy_sim.ros.callback_guard import describe, error_safely, stderr_line
+from flex_deploy_sim.ros.callback_guard import warning_safely
 from flex_deploy_sim.ros.commands import check_trajectory_length, HingeCommander
 from flex_deploy_sim.ros.hub_wrench import wrench_from_message, WRENCH_KIND
 from flex_deploy_sim.scenario.schedules import Hold
@@ -150,11 +152,18 @@ def hold_current_angles(sim):
     sim.set_inputs(dataclasses.replace(sim.inputs, hinge_schedules=holds))
 
 
+class CommandRefused(CommandError):
+    """Every command is refused now (the node failed): the reason, without the command's."""
+
+
 class _LogLimiter:
     """Log at most ``burst`` messages per key and ``period`` [wall s]; count the others.
 
     The first message after a quiet period says how many were left out before it.
-    ``clock``: wall seconds, monotonic (tests pass their own).
+    ``clock``: wall seconds, monotonic (tests pass their own). Each severity is logged from
+    its own call (``warning``, ``error``): rclpy refuses a call site whose severity changes
+    between calls (``ValueError``). Neither method raises: a logger that fails writes the
+    line to stderr instead (``callback_guard.error_safely``).
     """
 
     def __init__(self, logger, burst, period, clock=time.monotonic):
@@ -164,8 +173,8 @@ class _LogLimiter:
         self.clock = clock
         self._state = {}            # key -> [window start, logged in window, left out]
 
-    def log(self, level, key, text):
-        """Log ``text`` at ``level`` ('warning', 'error') unless ``key`` is over its rate."""
+    def _admit(self, key, text):
+        """Return ``text`` (with the count left out before it) if ``key`` may log, else None."""
         now = self.clock()
         state = self._state.get(key)
         if state is None or now - state[0] >= self.period:
@@ -175,9 +184,25 @@ class _LogLimiter:
                 text += f' ({left_out} more like it were not logged)'
         if state[1] >= self.burst:
             state[2] += 1
-            return
+            return None
         state[1] += 1
-        getattr(self.logger, level)(text)
+        return text
+
+    def log(self, level, key, text):
+        """Log ``text`` at ``level`` ('warning' or 'error') through that level's method."""
+        {'warning': self.warning, 'error': self.error}[level](key, text)
+
+    def warning(self, key, text):
+        """Log ``text`` as a warning unless ``key`` is over its rate."""
+        text = self._admit(key, text)
+        if text is not None:
+            warning_safely(self.logger, text)
+
+    def error(self, key, text):
+        """Log ``text`` as an error unless ``key`` is over its rate."""
+        text = self._admit(key, text)
+        if text is not None:
+            error_safely(self.logger, text)
 
 
 def _where(exc):
@@ -216,17 +241,20 @@ class CommandIntake:
     Attributes:
         rejected, accepted: commands per kind (``COMMAND_KINDS``); accepted = applied or
             superseded.
-        rejection_reasons: rejected commands per reason (``'invalid command'``, or
-            ``'internal error: <exception type>'``); last_rejection: the message of the
-            latest rejection, or None.
+        rejection_reasons: rejected commands per reason (``'invalid command'``, ``'node
+            failed'`` (``refusal``), or ``'internal error: <exception type>'``);
+            last_rejection: the message of the latest rejection, or None.
         lost_supported: whether the RMW reports lost messages (the message-lost event).
         batches: bursts handled (callbacks and ``handle`` calls); busy_seconds: wall time
             spent in the command callbacks [s].
     """
 
     def __init__(self, node, sim, outputs, commander, clock_ns, qos, wrench=None,
-                 wrench_frames=('hub', 'world', False), on_wrench=None):
+                 wrench_frames=('hub', 'world', False), on_wrench=None, guard=None,
+                 refusal=None):
         self.node = node
+        self.guard = guard
+        self.refusal = refusal
         self.wrench = wrench
         self.wrench_frames = wrench_frames
         self.on_wrench = on_wrench
@@ -283,22 +311,39 @@ class CommandIntake:
         return dict(zip(STATS_KEYS, (self._received, self._applied,
                                      sum(self.rejected.values()), self._superseded, lost)))
 
-    def _reject(self, kind, exc, internal=False):
+    def _reject(self, kind, exc, internal=False, reason='invalid command'):
         """Count a rejected command of ``kind`` and log the reason (rate-limited)."""
         self.rejected[kind] += 1
         topic = out_mod.COMMAND_TOPICS[kind][0][2:]
         if internal:
             reason = f'internal error: {type(exc).__name__}'
             text = (f'internal error while handling a {topic} command at t = '
-                    f'{self.sim.t:g} s: {type(exc).__name__}: {exc} (at {_where(exc)}); the '
+                    f'{self.sim.t:g} s: {describe(exc)} (at {_where(exc)}); the '
                     f'command is rejected and the simulation goes on unchanged')
-            self._internal.log('error', (kind, type(exc).__name__), text)
+            self._internal.error((kind, type(exc).__name__), text)
+            if self.guard is not None:
+                self.guard.caught(self.callback_name(kind), exc, log=False)
         else:
-            reason = 'invalid command'
             text = f'rejected {topic} command at t = {self.sim.t:g} s: {exc}'
-            self._rejections.log('warning', kind, text)
+            self._rejections.warning(kind, text)
         self.last_rejection = text
         self.rejection_reasons[reason] = self.rejection_reasons.get(reason, 0) + 1
+
+    @staticmethod
+    def callback_name(kind):
+        """Return the name of ``kind``'s command callback (``CallbackGuard``, diagnostics)."""
+        return f'the {out_mod.COMMAND_TOPICS[kind][0][2:]} command callback'
+
+    def _callback_failed(self, kind, key, what, exc):
+        """Log and count an exception that reached a command callback; never raise."""
+        try:
+            if self.guard is not None:
+                self.guard.caught(self.callback_name(kind), exc)
+            else:
+                self._internal.error(key, f'internal error {what}: {describe(exc)} (at '
+                                          f'{_where(exc)})')
+        except Exception:                                 # noqa: B902 - the last defence
+            stderr_line(f'internal error {what}: {type(exc).__name__}')
 
     # -- callbacks
 
@@ -306,31 +351,32 @@ class CommandIntake:
         try:
             change = int(info.total_count_change)
             self._lost[kind] += change
-            self._rejections.log(
-                'warning', ('lost', kind),
+            self._rejections.warning(
+                ('lost', kind),
                 f'the middleware reports {change} {out_mod.COMMAND_TOPICS[kind][0][2:]} '
                 f'command(s) lost ({self._lost[kind]} in all)')
         except Exception as exc:                          # noqa: B902 - never escape
-            self._internal.log('error', ('lost', type(exc).__name__),
-                               f'internal error counting lost commands: {exc!r}')
+            self._callback_failed(kind, ('lost', type(exc).__name__),
+                                  'counting lost commands', exc)
 
     def _on_bytes(self, kind, data):
         """Take ``data`` and every command queued behind it on this topic; handle them."""
         start = time.perf_counter()
         try:
+            if self.guard is not None:
+                self.guard.returned(self.callback_name(kind))
             taken = [_Taken(bytes(data))]
             taken += [_Taken(bytes(d)) for d in self._drain(kind, COMMAND_QUEUE_DEPTH - 1)]
             if len(taken) >= COMMAND_QUEUE_DEPTH:
-                self._rejections.log(
-                    'warning', ('full', kind),
+                self._rejections.warning(
+                    ('full', kind),
                     f'the {out_mod.COMMAND_TOPICS[kind][0][2:]} queue was full '
                     f'({COMMAND_QUEUE_DEPTH} commands): older commands may have been dropped '
                     f'by the middleware, which does not count them')
             self._handle_burst(kind, taken)
         except Exception as exc:                          # noqa: B902 - never escape
-            self._internal.log('error', ('callback', type(exc).__name__),
-                               f'internal error in the {kind} command callback: '
-                               f'{type(exc).__name__}: {exc} (at {_where(exc)})')
+            self._callback_failed(kind, ('callback', type(exc).__name__),
+                                  f'in the {kind} command callback', exc)
         finally:
             self.busy_seconds += time.perf_counter() - start
 
@@ -348,8 +394,8 @@ class CommandIntake:
                         break
                     out.append(taken[0])
         except Exception as exc:                          # noqa: B902 - keep what was taken
-            self._internal.log('error', ('drain', type(exc).__name__),
-                               f'could not take queued {kind} commands: {exc!r}')
+            self._callback_failed(kind, ('drain', type(exc).__name__),
+                                  f'taking queued {kind} commands', exc)
         return out
 
     def handle(self, kind, msg, data):
@@ -363,8 +409,8 @@ class CommandIntake:
         try:
             return self._handle_burst(kind, [taken]) == 1
         except Exception as exc:                          # noqa: B902 - never escape
-            self._internal.log('error', ('handle', type(exc).__name__),
-                               f'internal error handling a {kind} command: {exc!r}')
+            self._callback_failed(kind, ('handle', type(exc).__name__),
+                                  f'handling a {kind} command', exc)
             return False
 
     def _handle_burst(self, kind, taken):
@@ -424,6 +470,9 @@ class CommandIntake:
         """
         try:
             out = fn(*args)
+        except CommandRefused as exc:
+            self._reject(kind, exc, reason='node failed')
+            return None
         except CommandError as exc:
             self._reject(kind, exc)
             return None
@@ -432,9 +481,16 @@ class CommandIntake:
             return None
         return True if out is None else out
 
+    def _check_refusal(self):
+        """Raise CommandRefused if ``refusal`` says every command is refused now."""
+        why = self.refusal() if self.refusal is not None else None
+        if why:
+            raise CommandRefused(why)
+
     def _validate_hinge_command(self, kind, item, now_ns):
         """Record ``item``, decode it (sized first if a trajectory) and validate it."""
         self.outputs.record_command(kind, item.data, now_ns)
+        self._check_refusal()
         if item.msg is None:
             if kind == 'trajectory':
                 count = trajectory_point_count(item.data)
@@ -446,6 +502,7 @@ class CommandIntake:
     def _validate_wrench(self, item, now_ns):
         """Record ``item``, decode it and turn it into a ``HubWrench`` (or raise why not)."""
         self.outputs.record_command(WRENCH_KIND, item.data, now_ns)
+        self._check_refusal()
         if item.msg is None:
             item.msg = deserialize_message(item.data, WrenchStamped)
         if self.wrench is None:

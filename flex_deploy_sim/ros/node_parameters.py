@@ -17,6 +17,9 @@ from rclpy.parameter import Parameter
 from flex_deploy_sim.errors import FlexDeployError
 
 INF = float('inf')
+#: The largest time a time parameter may hold [s] (about 31.7 years): its nanoseconds, and
+#: the clock they are added to, stay well inside a signed 64-bit integer.
+MAX_SECONDS = 1.0e9
 
 PARAMETER_HELP = """parameters (set with --ros-args -p NAME:=VALUE or --params-file FILE):
   scenario               scenario file or bundled name (read-only) [case1_2bar_L1_iratio5]
@@ -78,13 +81,13 @@ PARAMETERS = (
                   'sim seconds per wall second; 0 = as fast as possible', 0.0, INF),
     ParameterSpec('publish_period', 0.1, 'double',
                   'sim seconds between published samples; snapped to whole solver steps, '
-                  'must be >= the solver step', 0.0, INF, strict_low=True),
+                  'must be >= the solver step', 0.0, MAX_SECONDS, strict_low=True),
     ParameterSpec('tick_period', 0.02, 'double',
                   'wall seconds between ticks of the stepping timer (steady clock)', 0.0,
                   10.0, strict_low=True),
     ParameterSpec('duration', 0.0, 'double',
                   'exit cleanly after this much sim time [s]; 0 = run until stopped', 0.0,
-                  INF),
+                  MAX_SECONDS),
     ParameterSpec('auto_deploy', True, 'bool',
                   "follow the scenario's hinge schedules from t = 0 (true) or hold the "
                   'initial hinge angles and wait for commands (false); applies at start and '
@@ -101,7 +104,7 @@ PARAMETERS = (
     ParameterSpec('record_flush_period', 1.0, 'double',
                   'wall seconds after which the recording writes out its current chunk, so '
                   'that a crash (kill -9) loses at most that; 0 = only when a chunk is full',
-                  0.0, INF, read_only=True),
+                  0.0, MAX_SECONDS, read_only=True),
     # default None: true when ``duration`` > 0 at start, else false (declare_parameters).
     ParameterSpec('exit_on_failure', None, 'bool',
                   'after a failed solver step or a failed recording write: finish the '
@@ -127,7 +130,7 @@ PARAMETERS = (
                   'with every sample', 0.0, 3600.0),
     ParameterSpec('wrench_timeout', 0.0, 'double',
                   'sim seconds a ~/hub/wrench is held without a newer one before it drops '
-                  'to zero (WARN); 0 = held until the next', 0.0, INF),
+                  'to zero (WARN); 0 = held until the next', 0.0, MAX_SECONDS),
     ParameterSpec('wrench_lockstep', False, 'bool',
                   'after each published sample, wait for a ~/hub/wrench stamped at that '
                   'sample (a controller in the loop: one sample of delay at any pace)'),
@@ -169,14 +172,14 @@ def check_parameter(name, value):
 def publish_steps(period, dt):
     """Return the solver steps between published samples: ``publish_period`` [s] / ``dt`` [s].
 
-    Rounded to whole steps; raises NodeConfigError when the period is shorter than a step.
+    Rounded to whole steps; raises NodeConfigError when the period is shorter than a step
+    or not a finite number of seconds up to ``MAX_SECONDS``.
     """
-    steps = round(period / dt)
-    if period < dt * (1.0 - 1e-9) or steps < 1:
+    if not (isinstance(period, (int, float)) and dt * (1.0 - 1e-9) <= period <= MAX_SECONDS):
         raise NodeConfigError(
-            f'parameter publish_period must be >= the solver step dt = {dt:g} s, got '
-            f'{period!r}')
-    return steps
+            f'parameter publish_period must be in [{dt:g}, {MAX_SECONDS:g}] s (at least the '
+            f'solver step dt = {dt:g} s), got {period!r}')
+    return max(1, round(period / dt))
 
 
 def descriptor(spec):

@@ -37,6 +37,7 @@ import time
 
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.logging import get_logger
@@ -53,7 +54,7 @@ from flex_deploy_sim.ros import node_parameters
 from flex_deploy_sim.ros import outputs as out_mod
 from flex_deploy_sim.ros.callback_guard import CallbackGuard
 from flex_deploy_sim.ros.command_replay import CommandReplay, load_replay
-from flex_deploy_sim.ros.diagnostics import NodeDiagnostics, written_messages
+from flex_deploy_sim.ros.diagnostics import NodeDiagnostics, timer_period, written_messages
 from flex_deploy_sim.ros.hub_wrench import WrenchInput
 from flex_deploy_sim.ros.node_commands import CommandIntake, hold_current_angles
 from flex_deploy_sim.ros.node_commands import make_commander
@@ -154,7 +155,7 @@ class SimNode(Node):
             self, self.sim, self.outputs, commander, self.clock_ns, qos, wrench=self.wrench,
             wrench_frames=(cfg['hub_frame_id'], cfg['frame_id'],
                            self.sim.scenario.orbit is not None),
-            on_wrench=self._wake)
+            on_wrench=self._wake, guard=self.guard, refusal=self._refusal)
         self._lockstep_wait = None
         self.lockstep_timeouts = 0
         guard = self.guard
@@ -165,6 +166,10 @@ class SimNode(Node):
         self.stepping = SteppingLoop(self, self.sim, cfg, self.publishing, self.outputs,
                                      self._before_step, self.publish_diagnostics, guard)
         self.stepping.gate = self._lockstep_gate
+        self._diagnostics_timer = self.create_timer(
+            timer_period(cfg['diagnostics_period']),
+            guard.wrap('the diagnostics timer', self.diagnostics.on_timer),
+            clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(guard.wrap(
             'the parameter callback', self._on_set_parameters, self._parameters_failed))
         self.get_logger().info(
@@ -276,6 +281,14 @@ class SimNode(Node):
                 f'time (wrench_timeout): the hub wrench drops to zero at '
                 f'{self.clock_ns() * 1e-9:.9g} s')
             self.publish_diagnostics()
+
+    def _refusal(self):
+        """Return why commands are refused now (the node stopped after a failure), or None."""
+        stepping = getattr(self, 'stepping', None)
+        if stepping is None or stepping.failure is None:
+            return None
+        return (f'the node stopped advancing at sim time {self.sim.t:g} s after a failure '
+                f'({stepping.failure}); call ~/reset first')
 
     def _wake(self):
         """Let a waiting lockstep step on at once (a wrench arrived)."""
@@ -412,6 +425,9 @@ class SimNode(Node):
             self.stepping.pacer.restart()
         if 'wrench_timeout' in updates:
             self.wrench.set_timeout(updates['wrench_timeout'])
+        if 'diagnostics_period' in updates:
+            self._diagnostics_timer.timer_period_ns = int(round(
+                timer_period(updates['diagnostics_period']) * 1e9))
         return SetParametersResult(successful=True)
 
     # -- end
