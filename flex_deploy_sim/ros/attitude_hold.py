@@ -44,6 +44,8 @@ PARAMETERS = {
     'wrench_topic': ('/sim_node/hub/wrench', 'the hub wrench to command (read-only)'),
 }
 _GAINS = ('kp', 'kd', 'ki', 'torque_limit')
+#: Longest wait of the executor between two checks for a stop signal [wall s].
+SPIN_TIMEOUT = 0.1
 _READ_ONLY = ('odometry_topic', 'wrench_topic')
 
 
@@ -202,9 +204,13 @@ def with_sim_time_default(argv):
 
 
 def main(argv=None):
-    """Run ``attitude_hold`` until Ctrl-C (exit code 0), or exit 1 on a bad parameter."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
+    """Run ``attitude_hold`` until Ctrl-C or SIGTERM (exit code 0), or exit 1 on a bad parameter.
+
+    The node has a private ``rclpy.Context``, for which rclpy installs no signal handlers:
+    ``stop_signals.StopSignals`` asks the loop to stop instead, and the executor is spun with
+    a short timeout (``SPIN_TIMEOUT``) so that a signal ends it while no odometry arrives
+    (before the simulator starts or after it ended).
+    """
     import argparse
     from rclpy.utilities import remove_ros_args
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -215,12 +221,26 @@ def main(argv=None):
         'the hub odometry, publishes the hub wrench (sim time).', epilog=epilog,
         formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(
             remove_ros_args([NODE_NAME] + argv)[1:])
+    from flex_deploy_sim.ros.stop_signals import StopSignals
+    with StopSignals() as stop:
+        return _spin(argv, stop)
+
+
+def _spin(argv, stop):
+    """Initialise rclpy, spin the node until ``stop`` is true; return the exit code."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
     context = rclpy.Context()
-    rclpy.init(args=[NODE_NAME] + with_sim_time_default(argv), context=context)
+    rclpy.init(args=[NODE_NAME] + with_sim_time_default(argv), context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = make_node(context)
-        rclpy.spin(node, executor=rclpy.executors.SingleThreadedExecutor(context=context))
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        while context.ok() and not stop:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (TypeError, ValueError) as exc:

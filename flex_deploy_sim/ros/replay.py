@@ -19,7 +19,8 @@ replayed topic except the simulator's command inputs (``~/hinge_targets``,
 ``~/hinge_trajectory``, ``~/hinge_commands``, ``~/hub/wrench``: only a running simulator
 subscribes to those) and ``/clock``. At the end
 it prints the number of messages published per topic. A missing or unreadable file is an
-error (exit code 1); Ctrl-C ends the replay cleanly (exit code 0).
+error (exit code 1); Ctrl-C or SIGTERM ends the replay cleanly, in any state (waiting for
+subscribers, replaying), with the summary (exit code 0).
 """
 
 import argparse
@@ -364,10 +365,24 @@ def main(argv=None):
         print(f'replay: {args.mcap}: no recorded topics', file=sys.stderr)
         return EXIT_ERROR
 
+    from flex_deploy_sim.ros.stop_signals import StopSignals
+    replayers = []
+    with StopSignals(on_stop=lambda: [r.stop() for r in replayers]) as stop:
+        return _replay(args, argv, replayers, stop)
+
+
+def _replay(args, argv, replayers, stop):
+    """Initialise rclpy and replay until the end or ``stop``; return the exit code.
+
+    SIGINT and SIGTERM (``stop_signals``) stop the replay before its next message; the
+    summary is printed and the exit code is 0.
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
     context = rclpy.Context()
-    rclpy.init(args=['replay'] + argv, context=context)
+    rclpy.init(args=['replay'] + argv, context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
     node = None
     replayer = None
     try:
@@ -378,6 +393,9 @@ def main(argv=None):
                             clock=args.clock, loop=args.loop, delay=args.delay,
                             wait_subscribers=args.wait_subscribers,
                             wait_timeout=args.wait_timeout, wait_topics=args.wait_topics)
+        replayers.append(replayer)
+        if stop:
+            replayer.stop()
         replayer.run(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -31,7 +31,6 @@ finishes the recording and ends ``run`` with exit code 1.
 """
 
 import argparse
-import signal
 import sys
 import time
 
@@ -62,6 +61,7 @@ from flex_deploy_sim.ros.node_parameters import NodeConfigError, PARAMETER_HELP
 from flex_deploy_sim.ros.node_publishing import SamplePublisher
 from flex_deploy_sim.ros.node_stepping import flush_recording, SteppingLoop
 from flex_deploy_sim.ros.replay import message_class
+from flex_deploy_sim.ros.stop_signals import StopSignals
 from flex_deploy_sim.simulation import Simulation
 
 # What other modules import from here (tests, bench, the console script).
@@ -451,8 +451,8 @@ def run(argv):
     handlers (Jazzy) shut the context down from the signal, so a timer callback that is
     publishing at that moment fails ("publisher's context is invalid"), and Python's SIGINT
     handler raises KeyboardInterrupt anywhere, possibly while a message is being recorded.
-    So rclpy is initialised without signal handlers and two Python handlers only ask the
-    loop to stop; the loop then ends, the recording is finished in ``finally`` and the
+    So rclpy is initialised without signal handlers and ``stop_signals.StopSignals`` only
+    asks the loop to stop; the loop then ends, the recording is finished in ``finally`` and the
     context is shut down. ``ExternalShutdownException`` still ends the loop if something
     else shuts the context down.
 
@@ -460,12 +460,12 @@ def run(argv):
     ``exit_on_failure``); at exit it prints the recording's state and the messages that
     reached the file, then the reason for exit code 1.
     """
-    stop = []
+    with StopSignals() as stop:
+        return _spin(argv, stop)
 
-    def request_stop(signum, frame):
-        stop.append(signum)
 
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+def _spin(argv, stop):
+    """Initialise rclpy, spin a ``SimNode`` until done, asked to exit or ``stop``; exit code."""
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = EXIT_OK
@@ -494,8 +494,6 @@ def run(argv):
                       file=sys.stderr)
             node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     return code
 
 
