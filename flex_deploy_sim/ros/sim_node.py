@@ -31,12 +31,12 @@ finishes the recording and ends ``run`` with exit code 1.
 """
 
 import argparse
-import signal
 import sys
 import time
 
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.logging import get_logger
@@ -53,7 +53,7 @@ from flex_deploy_sim.ros import node_parameters
 from flex_deploy_sim.ros import outputs as out_mod
 from flex_deploy_sim.ros.callback_guard import CallbackGuard
 from flex_deploy_sim.ros.command_replay import CommandReplay, load_replay
-from flex_deploy_sim.ros.diagnostics import NodeDiagnostics, written_messages
+from flex_deploy_sim.ros.diagnostics import NodeDiagnostics, timer_period, written_messages
 from flex_deploy_sim.ros.hub_wrench import WrenchInput
 from flex_deploy_sim.ros.node_commands import CommandIntake, hold_current_angles
 from flex_deploy_sim.ros.node_commands import make_commander
@@ -61,6 +61,7 @@ from flex_deploy_sim.ros.node_parameters import NodeConfigError, PARAMETER_HELP
 from flex_deploy_sim.ros.node_publishing import SamplePublisher
 from flex_deploy_sim.ros.node_stepping import flush_recording, SteppingLoop
 from flex_deploy_sim.ros.replay import message_class
+from flex_deploy_sim.ros.stop_signals import StopSignals
 from flex_deploy_sim.simulation import Simulation
 
 # What other modules import from here (tests, bench, the console script).
@@ -154,7 +155,7 @@ class SimNode(Node):
             self, self.sim, self.outputs, commander, self.clock_ns, qos, wrench=self.wrench,
             wrench_frames=(cfg['hub_frame_id'], cfg['frame_id'],
                            self.sim.scenario.orbit is not None),
-            on_wrench=self._wake)
+            on_wrench=self._wake, guard=self.guard, refusal=self._refusal)
         self._lockstep_wait = None
         self.lockstep_timeouts = 0
         guard = self.guard
@@ -165,6 +166,10 @@ class SimNode(Node):
         self.stepping = SteppingLoop(self, self.sim, cfg, self.publishing, self.outputs,
                                      self._before_step, self.publish_diagnostics, guard)
         self.stepping.gate = self._lockstep_gate
+        self._diagnostics_timer = self.create_timer(
+            timer_period(cfg['diagnostics_period']),
+            guard.wrap('the diagnostics timer', self.diagnostics.on_timer),
+            clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(guard.wrap(
             'the parameter callback', self._on_set_parameters, self._parameters_failed))
         self.get_logger().info(
@@ -276,6 +281,14 @@ class SimNode(Node):
                 f'time (wrench_timeout): the hub wrench drops to zero at '
                 f'{self.clock_ns() * 1e-9:.9g} s')
             self.publish_diagnostics()
+
+    def _refusal(self):
+        """Return why commands are refused now (the node stopped after a failure), or None."""
+        stepping = getattr(self, 'stepping', None)
+        if stepping is None or stepping.failure is None:
+            return None
+        return (f'the node stopped advancing at sim time {self.sim.t:g} s after a failure '
+                f'({stepping.failure}); call ~/reset first')
 
     def _wake(self):
         """Let a waiting lockstep step on at once (a wrench arrived)."""
@@ -412,6 +425,9 @@ class SimNode(Node):
             self.stepping.pacer.restart()
         if 'wrench_timeout' in updates:
             self.wrench.set_timeout(updates['wrench_timeout'])
+        if 'diagnostics_period' in updates:
+            self._diagnostics_timer.timer_period_ns = int(round(
+                timer_period(updates['diagnostics_period']) * 1e9))
         return SetParametersResult(successful=True)
 
     # -- end
@@ -435,8 +451,8 @@ def run(argv):
     handlers (Jazzy) shut the context down from the signal, so a timer callback that is
     publishing at that moment fails ("publisher's context is invalid"), and Python's SIGINT
     handler raises KeyboardInterrupt anywhere, possibly while a message is being recorded.
-    So rclpy is initialised without signal handlers and two Python handlers only ask the
-    loop to stop; the loop then ends, the recording is finished in ``finally`` and the
+    So rclpy is initialised without signal handlers and ``stop_signals.StopSignals`` only
+    asks the loop to stop; the loop then ends, the recording is finished in ``finally`` and the
     context is shut down. ``ExternalShutdownException`` still ends the loop if something
     else shuts the context down.
 
@@ -444,12 +460,12 @@ def run(argv):
     ``exit_on_failure``); at exit it prints the recording's state and the messages that
     reached the file, then the reason for exit code 1.
     """
-    stop = []
+    with StopSignals() as stop:
+        return _spin(argv, stop)
 
-    def request_stop(signum, frame):
-        stop.append(signum)
 
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+def _spin(argv, stop):
+    """Initialise rclpy, spin a ``SimNode`` until done, asked to exit or ``stop``; exit code."""
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = EXIT_OK
@@ -478,8 +494,6 @@ def run(argv):
                       file=sys.stderr)
             node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     return code
 
 
