@@ -463,7 +463,8 @@ def test_unknown_override_key_lists_allowed_keys():
     ('model.kind=1', 'model is not a mapping'),
     ('solver.dt', 'override must be KEY=VALUE'),
     ('bars[x].length=1', 'is not a dotted key path'),
-    ('solver.dt=-1', 'solver.dt must be > 0, got -1.0 (set by override solver.dt)'),
+    ('solver.dt=-1', 'solver.dt must be > 0, got -1.0 (valid range [1e-12, 1e+06] s) (set by '
+                     'override solver.dt)'),
 ])
 def test_bad_overrides(override, fragment):
     """Malformed or impossible overrides raise ScenarioError saying why."""

@@ -22,9 +22,12 @@ the positive floats, and the hinge limits over the whole schedule.
 
 import copy
 from dataclasses import dataclass
+import errno
 import math
+import os
 from pathlib import Path
 import re
+import stat
 import sys
 from typing import Optional, Tuple
 
@@ -32,9 +35,11 @@ import numpy as np
 import yaml
 
 from flex_deploy_sim.errors import ScenarioError, short_repr
-from flex_deploy_sim.scenario.schedules import (_describe, _Fields, check_float, check_vector,
+from flex_deploy_sim.scenario.schedules import (_describe, _Fields, ANGLE_RANGE, check_float,
+                                                check_vector, FACTOR_RANGE, FREQUENCY_RANGE,
                                                 Hold, join_path, make_schedule,
-                                                make_time_function, Range, REQUIRED)
+                                                make_time_function, Range, RATE_RANGE,
+                                                REQUIRED, SCHEDULE_TIME_RANGE, TIME_RANGE)
 
 MODELS = ('elastic', 'rigid')
 TRANSLATIONS = ('fixed', 'free')
@@ -101,9 +106,39 @@ RANGES = {
     'altitude': Range(1.0, 1e12, 'm'),
     'earth_radius': Range(1.0, 1e12, 'm'),
     'mu': Range(1.0, 1e25, 'm^3/s^2'),
+    'duration': Range(1e-12, 1e14, 's'),
+    'tolerance': Range(1e-16, 1e3),
+    'derivative_step': Range(1e-12, 0.1),
+    'position': Range(-1e9, 1e9, 'm'),
+    'direction': Range(-1e6, 1e6),
+    'force': Range(-1e12, 1e12, 'N'),
+    'moment': Range(-1e12, 1e12, 'N m'),
+    'angle': ANGLE_RANGE,
+    'rate': RATE_RANGE,
+    'time': TIME_RANGE,
+    'schedule_time': SCHEDULE_TIME_RANGE,
+    'frequency': FREQUENCY_RANGE,
+    'factor': FACTOR_RANGE,
 }
-"""The physical range of each positive float key (config/README.md, "Limits"): far enough from
-zero, denormal and overflowing numbers that every product the model forms is a normal float."""
+"""The physical range of each float key (config/README.md, "Limits"): far enough from zero,
+denormal and overflowing numbers that every product the model forms is a normal float. The
+positive keys first; then the signed ones, of a vector's every component: ``position``
+(``hub.position``, a clamp's ``point``, a free root's ``position``), ``direction``
+(``direction``, ``up``, the hinge and hub rotation axes: normalised on loading), the loads'
+``force`` and ``moment``, ``angle`` (offsets, initial angles, limits, schedule values,
+phases, the orbit's initial direction), ``rate`` (the hub's initial rate, a spin-up's
+``omega_s``), ``time`` (a schedule's ``start``, a window's ``t_on`` and ``t_off``),
+``frequency`` (a sine's ``omega``) and ``factor`` (a time function's ``scale``,
+``amplitude`` and ``peak``)."""
+
+MAX_ITERATIONS = 1000
+"""Largest ``solver.max_iterations``."""
+MAX_STEP_CUTS = 50
+"""Largest ``solver.max_step_cuts`` (a step cut 50 times is 1e-15 of ``solver.dt``)."""
+MAX_NODES = NODES_PER_ELEMENT_ADDED * MAX_ELEMENTS_PER_BAR + 1
+"""Largest ``|loads[i].node|`` (the nodes of the largest bar)."""
+MAX_MODES = 10_000
+"""Largest ``reduced.n_modes``."""
 
 # Memory estimate (``model_memory``), per node and per element [bytes], calibrated against the
 # peak memory of a run (2 bars of 50 to 800 elements: 18 kB per element measured, 25 kB
@@ -536,7 +571,7 @@ def _close(a, b):
 def _unit(vec, path, source):
     """Return ``vec`` normalised, or raise if it is (nearly) zero-length."""
     norm = float(np.linalg.norm(vec))
-    if norm < _TINY:
+    if not norm >= _TINY:
         raise ScenarioError(f'{path} must not be a zero-length vector, got {vec.tolist()}',
                             source, path)
     return vec / norm
@@ -544,9 +579,9 @@ def _unit(vec, path, source):
 
 def _frame(f, direction_default, up_default):
     """Return the section frame (3, 3) from ``direction`` and ``up`` of connection fields f."""
-    e1 = _unit(f.vector('direction', _frozen(direction_default)), f.path('direction'),
-               f.source)
-    up = f.vector('up', _frozen(up_default))
+    e1 = _unit(f.vector('direction', _frozen(direction_default), within=RANGES['direction']),
+               f.path('direction'), f.source)
+    up = f.vector('up', _frozen(up_default), within=RANGES['direction'])
     up_unit = _unit(up, f.path('up'), f.source)
     normal = up_unit - np.dot(up_unit, e1) * e1
     if np.linalg.norm(normal) < _PARALLEL_TOL:
@@ -561,12 +596,14 @@ def _inertia(value, path, source):
     """Return the hub inertia (3, 3) from [Ixx, Iyy, Izz] or a 3 x 3 list; check it is SPD."""
     if isinstance(value, np.ndarray):
         value = value.tolist()
+    limits = RANGES['hub_inertia']
+    entries = Range(-limits.high, limits.high, limits.unit)
     if isinstance(value, (list, tuple)) and len(value) == 3 and all(
             isinstance(row, (list, tuple)) for row in value):
-        matrix = np.array([check_vector(row, join_path(path, i), source)
+        matrix = np.array([check_vector(row, join_path(path, i), source, within=entries)
                            for i, row in enumerate(value)])
     elif isinstance(value, (list, tuple)) and len(value) == 3:
-        matrix = np.diag(check_vector(value, path, source))
+        matrix = np.diag(check_vector(value, path, source, within=entries))
     else:
         raise ScenarioError(f'{path} must be [Ixx, Iyy, Izz] or a 3 x 3 list, got '
                             f'{_describe(value)}', source, path)
@@ -579,7 +616,6 @@ def _inertia(value, path, source):
         raise ScenarioError(f'{path} must be symmetric positive definite, got '
                             f'{matrix.tolist()} (eigenvalues {eigenvalues.tolist()})',
                             source, path)
-    limits = RANGES['hub_inertia']
     if eigenvalues[0] < limits.low or eigenvalues[-1] > limits.high:
         raise ScenarioError(f'{path} must have its principal moments (eigenvalues) in '
                             f'{limits.text()}, got {eigenvalues.tolist()}', source, path)
@@ -593,7 +629,8 @@ def _hub(data, source):
     f = _Fields(data, 'hub', source, _HUB_KEYS)
     r = _Fields(f.raw('rotation', {}), 'hub.rotation', source, _ROTATION_KEYS)
     mode = r.enum('mode', ROTATION_MODES, 'free')
-    axis = _frozen(_unit(r.vector('axis', _frozen(_E3)), r.path('axis'), source))
+    axis = _frozen(_unit(r.vector('axis', _frozen(_E3), within=RANGES['direction']),
+                         r.path('axis'), source))
     schedule = None
     if mode == 'prescribed':
         schedule = make_schedule(r.raw('schedule'), r.path('schedule'), source)
@@ -612,7 +649,7 @@ def _hub(data, source):
     return Hub(mass=f.float('mass', gt=0.0, within=RANGES['hub_mass']),
                inertia_B=_inertia(f.raw('inertia'), f.path('inertia'), source),
                translation_fixed=f.enum('translation', TRANSLATIONS, 'fixed') == 'fixed',
-               position_N=f.vector('position', _frozen(_ZERO3)),
+               position_N=f.vector('position', _frozen(_ZERO3), within=RANGES['position']),
                initial_rate_B=initial_rate, rotation_mode=mode, rotation_axis_B=axis,
                rotation_schedule=schedule, zero_momentum=zero_momentum)
 
@@ -637,7 +674,7 @@ def _initial_rate(f, mode):
                                 f'(a prescribed rotation sets the rate itself), got mode '
                                 f'{mode!r}', f.source, path)
         return _frozen(_ZERO3), True
-    return f.vector('initial_rate'), False
+    return f.vector('initial_rate', within=RANGES['rate']), False
 
 
 def _section(data, where, source):
@@ -665,7 +702,7 @@ def _section(data, where, source):
         path = f.path('rotary_inertia_per_length')
         limits = RANGES['rotary_inertia_per_length']
         if isinstance(value, (list, tuple, np.ndarray)):
-            rho_I = check_vector(value, path, source)
+            rho_I = check_vector(value, path, source, within=limits)
             for i, x in enumerate(rho_I):
                 check_float(x, join_path(path, i), source, gt=0.0, within=limits)
         else:
@@ -699,21 +736,23 @@ def _connection(data, k, where, source, has_hub, duration):
                             source, type_path)
     f = _Fields(data, where, source, _CONNECTION_KEYS[kind])
     if kind == 'clamp':
-        return Clamp(point_B=f.vector('point', _frozen(_ZERO3)),
+        return Clamp(point_B=f.vector('point', _frozen(_ZERO3), within=RANGES['position']),
                      dcm_BS=_frame(f, _E1, _E3))
     if kind == 'free':
-        return Free(position_N=f.vector('position', _frozen(_ZERO3)),
+        return Free(position_N=f.vector('position', _frozen(_ZERO3), within=RANGES['position']),
                     dcm_NS=_frame(f, _E1, _E3))
-    axis = _frozen(_unit(f.vector('axis', _frozen(_E3)), f.path('axis'), source))
-    limits = f.vector('limits', _frozen((-_TWO_PI, _TWO_PI)), n=2)
+    axis = _frozen(_unit(f.vector('axis', _frozen(_E3), within=RANGES['direction']),
+                         f.path('axis'), source))
+    limits = f.vector('limits', _frozen((-_TWO_PI, _TWO_PI)), n=2, within=ANGLE_RANGE)
     if not limits[0] < limits[1]:
         raise ScenarioError(f'{f.path("limits")} must be [lower, upper] with lower < upper, '
                             f'got {limits.tolist()}', source, f.path('limits'))
-    initial = f.float('initial_angle', 0.0)
+    initial = f.float('initial_angle', 0.0, within=ANGLE_RANGE)
     if not limits[0] <= initial <= limits[1]:
         raise ScenarioError(f'{f.path("initial_angle")} must be within limits '
-                            f'{limits.tolist()}, got {initial!r}', source,
-                            f.path('initial_angle'))
+                            f'{limits.tolist()}, got {initial!r} (the limits: '
+                            f'{f.path("limits")})', source,
+                            f.path('initial_angle'), related=(f.path('limits'),))
     schedule = Hold(initial)
     if f.has('schedule'):
         spath = f.path('schedule')
@@ -726,17 +765,20 @@ def _connection(data, k, where, source, has_hub, duration):
         low, high = schedule.value_range(0.0, duration)
         if low < limits[0] or high > limits[1]:
             raise ScenarioError(f'{spath} reaches [{low!r}, {high!r}] rad within the run '
-                                f'(0 to {duration!r} s), outside limits {limits.tolist()}',
-                                source, spath, related=(f.path('limits'),))
+                                f'(0 to {duration!r} s), outside limits {limits.tolist()} '
+                                f'({f.path("limits")})', source, spath,
+                                related=(f.path('limits'),))
         # The node runs on past the duration: the schedule must keep to the limits forever.
         low, high = schedule.value_range(0.0, math.inf)
         if low < limits[0] or high > limits[1]:
             raise ScenarioError(f"{spath} reaches [{low!r}, {high!r}] rad after the run's "
                                 f'duration ({duration!r} s; {_after_end(schedule)}), outside '
-                                f'limits {limits.tolist()}: a hinge schedule must stay within '
-                                f'its limits for all t >= 0 (the node runs past the duration)',
+                                f'limits {limits.tolist()} ({f.path("limits")}): a hinge '
+                                f'schedule must stay within its limits for all t >= 0 (the node '
+                                f'runs past the duration)',
                                 source, spath, related=(f.path('limits'),))
-    return Hinge(axis=axis, offset=f.float('offset', math.pi), initial_angle=initial,
+    return Hinge(axis=axis, offset=f.float('offset', math.pi, within=ANGLE_RANGE),
+                 initial_angle=initial,
                  limits=limits, schedule=schedule)
 
 
@@ -767,7 +809,10 @@ def model_memory(n_elements, has_hub):
 
 def format_bytes(n):
     """Return ``n`` bytes as a short text: ``512 B``, ``1.5 MiB``, ``2.0 GiB``, ``4.2e+03 TiB``."""
-    n = float(n)
+    try:
+        n = float(n)
+    except OverflowError:           # an int beyond the largest float (about 1.8e308)
+        return 'more than 1e296 TiB'
     for unit in ('B', 'KiB', 'MiB', 'GiB'):
         if n < 1024.0:
             return f'{n:.0f} {unit}' if unit == 'B' else f'{n:.1f} {unit}'
@@ -877,7 +922,7 @@ def _load(data, i, source, bars, has_hub):
                 raise ScenarioError(f'{f.path("bar")} must be a bar name or an index 0 to '
                                     f'{len(bars) - 1}, got {bar_index}', source, f.path('bar'))
         n_nodes = bars[bar_index].n_nodes
-        node = f.int('node', -1)
+        node = f.int('node', -1, ge=-MAX_NODES, le=MAX_NODES)
         if not -n_nodes <= node < n_nodes:
             raise ScenarioError(f'{f.path("node")} must be in {-n_nodes} to {n_nodes - 1} '
                                 f'(bar {bars[bar_index].name!r} has {n_nodes} nodes), got '
@@ -889,8 +934,9 @@ def _load(data, i, source, bars, has_hub):
     time_function = make_time_function(f.raw('time_function', {'type': 'constant'}),
                                        f.path('time_function'), source)
     return Load(target=target, bar_index=bar_index, node_index=node_index, frame=frame,
-                force=f.vector('force', _frozen(_ZERO3)),
-                moment=f.vector('moment', _frozen(_ZERO3)), time_function=time_function)
+                force=f.vector('force', _frozen(_ZERO3), within=RANGES['force']),
+                moment=f.vector('moment', _frozen(_ZERO3), within=RANGES['moment']),
+                time_function=time_function)
 
 
 def _orbit(data, source):
@@ -907,7 +953,7 @@ def _orbit(data, source):
                             f'angle [rad], got {_describe(direction)}', source,
                             f.path('initial_direction'))
     else:
-        angle = f.float('initial_direction')
+        angle = f.float('initial_direction', within=ANGLE_RANGE)
     return Orbit(altitude=f.float('altitude', gt=0.0, within=RANGES['altitude']),
                  mu=f.float('mu', 3.986004418e14, gt=0.0, within=RANGES['mu']),
                  earth_radius=f.float('earth_radius', 6371000.0, gt=0.0,
@@ -924,16 +970,16 @@ def _solver(data, source):
         scheme=f.enum('scheme', SCHEMES, 'midpoint'),
         dt=f.float('dt', 0.1, gt=0.0, within=RANGES['dt']),
         convergence=f.enum('convergence', CONVERGENCE_TESTS, 'residual'),
-        residual_tol=f.float('residual_tol', 1e-8, gt=0.0),
-        increment_tol=f.float('increment_tol', 0.01, gt=0.0),
-        max_iterations=f.int('max_iterations', 25, ge=1),
-        max_step_cuts=f.int('max_step_cuts', 4, ge=0),
+        residual_tol=f.float('residual_tol', 1e-8, gt=0.0, within=RANGES['tolerance']),
+        increment_tol=f.float('increment_tol', 0.01, gt=0.0, within=RANGES['tolerance']),
+        max_iterations=f.int('max_iterations', 25, ge=1, le=MAX_ITERATIONS),
+        max_step_cuts=f.int('max_step_cuts', 4, ge=0, le=MAX_STEP_CUTS),
         predictor=f.enum('predictor', PREDICTORS, 'auto'),
         rotary_inertia=f.bool('rotary_inertia', True),
-        tangent_reuse=f.int('tangent_reuse', 0, ge=0),
+        tangent_reuse=f.int('tangent_reuse', 0, ge=0, le=MAX_STEPS),
         tangent_refresh=f.enum('tangent_refresh', TANGENT_REFRESHES, 'iteration'),
         element_tangent=f.enum('element_tangent', ELEMENT_TANGENTS, 'closed_form'),
-        rho_inf=f.float('rho_inf', 0.9, ge=0.0, le=1.0))
+        rho_inf=f.float('rho_inf', 0.9, ge=0.0, le=1.0, within=Range(0.0, 1.0)))
 
 
 def _floating_kinds(raw, path, source):
@@ -999,17 +1045,70 @@ def _reduced(data, source):
     return ReducedSettings(
         method=method, modes=tuple(modes), derivatives=tuple(pairs),
         derivative_method=f.enum('derivative_method', DERIVATIVE_METHODS, 'nelson'),
-        update_every=f.int('update_every', 0, ge=0),
-        frame=f.enum('frame', REDUCED_FRAMES, 'inertial'), n_modes=f.int('n_modes', 4, ge=1),
+        update_every=f.int('update_every', 0, ge=0, le=MAX_STEPS),
+        frame=f.enum('frame', REDUCED_FRAMES, 'inertial'),
+        n_modes=f.int('n_modes', 4, ge=1, le=MAX_MODES),
         kinds=_floating_kinds(f.raw('kinds', None), f.path('kinds'), source),
         nonlinearity=f.enum('nonlinearity', FLOATING_NONLINEARITIES, 'cubic'),
-        derivative_step=f.float('derivative_step', 1e-4, gt=0.0, le=0.1))
+        derivative_step=f.float('derivative_step', 1e-4, gt=0.0,
+                                within=RANGES['derivative_step']))
+
+
+def reduced_refusal(scenario, method):
+    """Return ``(reason, key)``: why reduced ``method`` cannot run ``scenario``, or None.
+
+    Both methods model what the seed report's Part I studies, an unrestrained hub (or a free
+    structure) with one beam, and nothing else: no orbit (their modes are those of the
+    unrestrained structure, which the gravity gradient restrains), no prescribed hub rotation
+    and no hinge (a prescribed rotation turns the structure away from the configuration its
+    basis belongs to; the projected model would report hinge torques that carry the residual
+    its basis leaves out, 200 times the full model's on ``case1_2bar_L1_iratio5``). The
+    floating model needs the hub (its frame is the hub frame); the projected model's
+    ``frame: body`` turns about the hub, so it needs one too.
+    """
+    head = f'reduced.method: {method}'
+    hub = scenario.hub
+    if method == 'floating' and hub is None:
+        return (f'{head} needs a hub (the floating frame is the hub frame); hub is missing',
+                'hub')
+    if scenario.orbit is not None:
+        return (f'{head} does not model an orbit (its modes are those of the unrestrained '
+                f'structure; the gravity gradient restrains them); orbit must be absent',
+                'orbit')
+    if hub is not None and hub.rotation_mode != 'free':
+        return (f'{head} needs a free hub rotation (a prescribed one turns the structure away '
+                f'from the configuration of its modes); hub.rotation.mode is '
+                f'{hub.rotation_mode!r} (valid: free)', 'hub.rotation.mode')
+    if len(scenario.bars) > 1:
+        return (f'{head} needs one bar, bars[0] (seed Part I: a hub with one beam); the '
+                f'scenario has {len(scenario.bars)}, bars[1].connection.type is hinge (a '
+                f'hinge turns the outer bar away from the configuration of the modes, and the '
+                f'hinge torques would carry the residual the basis leaves out; valid: one bar '
+                f'with connection type {"clamp" if hub is not None else "free"})',
+                'bars[1].connection.type')
+    reduced = scenario.reduced
+    if (method == 'projected' and hub is None and reduced is not None
+            and reduced.frame == 'body'):
+        return (f"{head}: reduced.frame 'body' turns the basis about the hub, and the scenario "
+                f'has no hub (valid without a hub: inertial)', 'reduced.frame')
+    return None
+
+
+def _check_reduced(scenario):
+    """Refuse a ``reduced:`` block whose method cannot run ``scenario`` (``reduced_refusal``)."""
+    if scenario.reduced is None:
+        return scenario
+    refusal = reduced_refusal(scenario, scenario.reduced.method)
+    if refusal is not None:
+        reason, key = refusal
+        raise ScenarioError(reason, scenario.source or None, key, related=('reduced.method',))
+    return scenario
 
 
 def _validate(data, source, default_name):
     """Return the Scenario of the raw mapping ``data``."""
     f = _Fields(data, '', source, _TOP_KEYS)
-    duration = f.float('duration', gt=0.0)
+    duration = f.float('duration', gt=0.0, within=RANGES['duration'])
     output = _Fields(f.raw('output', {}), 'output', source, _OUTPUT_KEYS)
     hub = _hub(f.raw('hub', None), source)
     bars = _bars(f.raw('bars'), source, hub is not None, duration)
@@ -1018,14 +1117,14 @@ def _validate(data, source, default_name):
         raise ScenarioError(f'loads must be a list, got {_describe(loads)}', source, 'loads')
     solver = _solver(f.raw('solver', {}), source)
     _check_steps(duration, solver.dt, source)
-    return Scenario(
+    return _check_reduced(Scenario(
         name=f.str('name', default_name), description=f.str('description', ''),
         model=f.enum('model', MODELS, 'elastic'), duration=duration,
-        decimation=output.int('decimation', 1, ge=1), hub=hub, bars=bars,
+        decimation=output.int('decimation', 1, ge=1, le=MAX_STEPS), hub=hub, bars=bars,
         loads=tuple(_load(item, i, source, bars, hub is not None)
                     for i, item in enumerate(loads)),
         orbit=_orbit(f.raw('orbit', None), source), solver=solver,
-        reduced=_reduced(f.raw('reduced', None), source), source=source or '')
+        reduced=_reduced(f.raw('reduced', None), source), source=source or ''))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1199,7 +1298,8 @@ def apply_overrides(data, overrides, source=None):
 
     ``overrides``: dict of dotted key path -> value, or a list of 'KEY=VALUE' strings whose
     values are parsed as YAML. Missing mappings along the path are created; a list index must
-    exist. The result is not validated here (unknown keys are reported by validation).
+    exist (0 to the length - 1: a negative index is refused). The result is not validated
+    here (unknown keys are reported by validation).
     """
     data = copy.deepcopy(data)
     for key, tokens, value in _parse_overrides(overrides):
@@ -1211,7 +1311,11 @@ def apply_overrides(data, overrides, source=None):
                 if not isinstance(node, list):
                     raise ScenarioError(f'override {key}: {here} is not a list, got '
                                         f'{_describe(node)}', source, key)
-                if not -len(node) <= token < len(node):
+                if token < 0:
+                    raise ScenarioError(f'override {key}: index {token} is negative; an index '
+                                        f'counts from 0 ({here} has {len(node)} entries, 0 to '
+                                        f'{len(node) - 1})', source, key)
+                if token >= len(node):
                     raise ScenarioError(f'override {key}: index {token} out of range, {here} '
                                         f'has {len(node)} entries', source, key)
             elif not isinstance(node, dict):
@@ -1257,18 +1361,62 @@ def list_bundled():
     return sorted(_bundled())
 
 
+_NOT_THERE = (errno.ENOENT, errno.ENOTDIR, errno.ENAMETOOLONG)
+
+_FILE_KINDS = ((stat.S_ISFIFO, 'a FIFO (named pipe)'), (stat.S_ISCHR, 'a character device'),
+               (stat.S_ISBLK, 'a block device'), (stat.S_ISSOCK, 'a socket'))
+
+
+def _kind_of(mode):
+    """Return what a non-regular, non-directory file of ``st_mode`` is, for a message."""
+    return next((text for test, text in _FILE_KINDS if test(mode)), 'not a regular file')
+
+
+def _stat(path):
+    """Return ``os.stat(path)``, None if nothing is there; raise ScenarioError otherwise.
+
+    A symbolic link loop, a dangling link and an unreadable directory are named as such.
+    """
+    try:
+        return os.stat(path)
+    except OSError as err:
+        if err.errno == errno.ELOOP:
+            raise ScenarioError(f'{str(path)!r} is a symbolic link loop (its links never reach '
+                                f'a file), not a scenario file', key=str(path)) from None
+        if err.errno in _NOT_THERE:
+            if os.path.islink(path):
+                raise ScenarioError(f'{str(path)!r} is a symbolic link to '
+                                    f'{short_repr(os.readlink(path))}, which does not exist',
+                                    key=str(path)) from None
+            return None
+        raise ScenarioError(f'cannot read the scenario file {str(path)!r}: '
+                            f'{err.strerror or err}', key=str(path)) from None
+
+
 def _resolve(source):
-    """Return the Path of ``source``: an existing file, or a bundled scenario's name."""
+    """Return the Path of ``source``: an existing regular file, or a bundled scenario's name.
+
+    A path that exists but is no regular file (a FIFO, a device, a socket, a directory) is
+    refused naming what it is, before anything is opened.
+    """
     if not isinstance(source, (str, Path)):
         raise ScenarioError(f'scenario source must be a path or a bundled scenario name, got '
                             f'{_describe(source)}')
+    if not str(source) or '\0' in str(source):
+        raise ScenarioError(f'scenario source must be a path or a bundled scenario name, got '
+                            f'{short_repr(str(source))}', key=str(source))
     path = Path(source)
-    if path.is_file():
+    info = _stat(path)
+    if info is not None and stat.S_ISREG(info.st_mode):
         return path
     bundled = _bundled()
     if isinstance(source, str) and source in bundled:
         return bundled[source]
-    if path.is_dir():
+    if info is not None and not stat.S_ISDIR(info.st_mode):
+        raise ScenarioError(f'{str(source)!r} is {_kind_of(info.st_mode)}, not a regular '
+                            f'file: give a scenario file (.yaml) or a bundled scenario name',
+                            key=str(source))
+    if info is not None:
         inside = sorted(p.name for p in path.glob('*.yaml'))
         listing = (f'; its .yaml files: {", ".join(inside[:10])}'
                    f'{", ..." if len(inside) > 10 else ""}' if inside else
@@ -1312,6 +1460,48 @@ def _mentions(error_key, override_path):
             or error_key.startswith(override_path + '['))
 
 
+def _read_text(path, name):
+    """Return the text of the scenario file ``path``, read without blocking and within bound.
+
+    Opened non-blocking (a FIFO swapped in after ``_resolve`` cannot hang the read) and read
+    to at most ``MAX_FILE_BYTES`` + 1 bytes whatever its reported size (a ``/proc`` file
+    reports 0); more is refused, as is a file that is not regular once open.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, 'O_CLOEXEC', 0))
+    except OSError as err:
+        raise ScenarioError(f'cannot read the scenario file: {err.strerror or err}',
+                            name) from None
+    too_big = (f'the scenario file is larger than the limit of '
+               f'{format_bytes(MAX_FILE_BYTES)}')
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(f'the scenario file is {_kind_of(info.st_mode)}, not a regular '
+                                f'file', name)
+        if info.st_size > MAX_FILE_BYTES:
+            raise ScenarioError(f'the scenario file is {format_bytes(info.st_size)}, more than '
+                                f'the limit of {format_bytes(MAX_FILE_BYTES)}', name)
+        chunks, size = [], 0
+        while size <= MAX_FILE_BYTES:
+            chunk = os.read(fd, MAX_FILE_BYTES + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(too_big, name)
+        return b''.join(chunks).decode('utf-8')
+    except OSError as err:
+        raise ScenarioError(f'cannot read the scenario file: {err.strerror or err}',
+                            name) from None
+    except UnicodeDecodeError as err:
+        raise ScenarioError(f'cannot read the scenario file: it is not UTF-8 text ({err})',
+                            name) from None
+    finally:
+        os.close(fd)
+
+
 def load_scenario(source, overrides=None):
     """Load, override and validate a scenario.
 
@@ -1323,15 +1513,7 @@ def load_scenario(source, overrides=None):
     """
     path = _resolve(source)
     name = str(path)
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise ScenarioError(f'the scenario file is {format_bytes(size)}, more than the '
-                                f'limit of {format_bytes(MAX_FILE_BYTES)}', name)
-        text = path.read_text(encoding='utf-8')
-    except (OSError, UnicodeDecodeError) as err:
-        raise ScenarioError(f'cannot read the scenario file: {err}', name) from err
-    data = _parse_yaml(text, name)
+    data = _parse_yaml(_read_text(path, name), name)
     if data is None:
         raise ScenarioError('the scenario file is empty', name)
     return scenario_from_dict(data, name, overrides)

@@ -64,17 +64,25 @@ def check_float(value, path, source, gt=None, ge=None, le=None, within=None):
     ``within``: an optional ``Range`` (checked after the other bounds), the physical range
     that keeps the model's arithmetic away from zero, denormal and overflowing numbers.
     """
+    valid = f' (valid range {within.text()})' if within is not None else ''
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ScenarioError(f'{path} must be a number, got {_describe(value)}', source, path)
-    number = float(value)
+        raise ScenarioError(f'{path} must be a number, got {_describe(value)}{valid}',
+                            source, path)
+    try:
+        number = float(value)
+    except OverflowError:           # an int beyond the largest float (about 1.8e308)
+        raise ScenarioError(f'{path} must be a finite number, got an integer of '
+                            f'{int(value).bit_length()} bits ({short_repr(value, 40)}){valid}',
+                            source, path) from None
     if not math.isfinite(number):
-        raise ScenarioError(f'{path} must be a finite number, got {number!r}', source, path)
+        raise ScenarioError(f'{path} must be a finite number, got {number!r}{valid}',
+                            source, path)
     if gt is not None and not number > gt:
-        raise ScenarioError(f'{path} must be > {gt:g}, got {number!r}', source, path)
+        raise ScenarioError(f'{path} must be > {gt:g}, got {number!r}{valid}', source, path)
     if ge is not None and not number >= ge:
-        raise ScenarioError(f'{path} must be >= {ge:g}, got {number!r}', source, path)
+        raise ScenarioError(f'{path} must be >= {ge:g}, got {number!r}{valid}', source, path)
     if le is not None and not number <= le:
-        raise ScenarioError(f'{path} must be <= {le:g}, got {number!r}', source, path)
+        raise ScenarioError(f'{path} must be <= {le:g}, got {number!r}{valid}', source, path)
     if within is not None:
         within.check(number, path, source)
     return number
@@ -100,8 +108,11 @@ class Range:
                                 path)
 
 
-def check_vector(value, path, source, n=3):
-    """Return ``value`` as a read-only float ndarray of shape (n,), or raise ScenarioError."""
+def check_vector(value, path, source, n=3, within=None):
+    """Return ``value`` as a read-only float ndarray of shape (n,), or raise ScenarioError.
+
+    ``within``: an optional ``Range`` of every component (``check_float``).
+    """
     if isinstance(value, np.ndarray):
         value = value.tolist()
     if not isinstance(value, (list, tuple)):
@@ -111,7 +122,8 @@ def check_vector(value, path, source, n=3):
         raise ScenarioError(f'{path} must have {n} components, got {len(value)}: '
                             f'{short_repr(value)}',
                             source, path)
-    vec = np.array([check_float(x, join_path(path, i), source) for i, x in enumerate(value)])
+    vec = np.array([check_float(x, join_path(path, i), source, within=within)
+                    for i, x in enumerate(value)], dtype=float)
     vec.setflags(write=False)
     return vec
 
@@ -172,14 +184,17 @@ class _Fields:
         if value is default and default is not REQUIRED:
             return default
         path = self.path(key)
+        valid = (f' (valid range {ge}..{le})' if ge is not None and le is not None else
+                 f' (valid: >= {ge})' if ge is not None else
+                 f' (valid: <= {le})' if le is not None else '')
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-            raise ScenarioError(f'{path} must be an integer, got {_describe(value)}',
+            raise ScenarioError(f'{path} must be an integer, got {_describe(value)}{valid}',
                                 self.source, path)
         if ge is not None and value < ge:
-            raise ScenarioError(f'{path} must be >= {ge}, got {short_repr(value)}',
+            raise ScenarioError(f'{path} must be >= {ge}, got {short_repr(value)}{valid}',
                                 self.source, path)
         if le is not None and value > le:
-            raise ScenarioError(f'{path} must be <= {le}, got {short_repr(value)}',
+            raise ScenarioError(f'{path} must be <= {le}, got {short_repr(value)}{valid}',
                                 self.source, path)
         return int(value)
 
@@ -207,10 +222,10 @@ class _Fields:
                                 f'{short_repr(value)}', self.source, self.path(key))
         return value
 
-    def vector(self, key, default=REQUIRED, n=3):
-        """Return a read-only float ndarray of shape (n,)."""
+    def vector(self, key, default=REQUIRED, n=3, within=None):
+        """Return a read-only float ndarray of shape (n,), each component ``within``."""
         value = self.raw(key, default)
-        return check_vector(value, self.path(key), self.source, n=n)
+        return check_vector(value, self.path(key), self.source, n=n, within=within)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -504,8 +519,21 @@ def _typed(d, where, source, keys_by_type):
 
 
 SCHEDULE_TIME_RANGE = Range(1e-6, 1e12, 's')
-"""The range of a schedule's ``duration`` and a spin-up's ``T`` (a shorter motion divides the
-travel by a denormal square: config/README.md, "Limits")."""
+"""The range of a schedule's ``duration``, a spin-up's ``T``, a hat's ``t_peak`` and its
+``t_end - t_peak`` (a shorter motion divides the travel by a denormal square:
+config/README.md, "Limits")."""
+TIME_RANGE = Range(-1e12, 1e12, 's')
+"""The range of an instant: a schedule's ``start``, a window's ``t_on`` and ``t_off``."""
+ANGLE_RANGE = Range(-1e4, 1e4, 'rad')
+"""The range of an angle (about 1600 turns): schedule values, hinge offsets, initial angles
+and limits, phases, the orbit's initial direction (their sines and exponentials need a
+finite, moderate argument)."""
+RATE_RANGE = Range(-1e4, 1e4, 'rad/s')
+"""The range of an angular rate: a spin-up's ``omega_s``, the hub's initial rate."""
+FREQUENCY_RANGE = Range(-1e6, 1e6, 'rad/s')
+"""The range of a sine's ``omega`` (its acceleration is ``amplitude omega^2``)."""
+FACTOR_RANGE = Range(-1e6, 1e6)
+"""The range of a time function's ``scale``, ``amplitude`` and ``peak`` (dimensionless)."""
 
 
 def make_schedule(d, where, source):
@@ -519,13 +547,15 @@ def make_schedule(d, where, source):
     kind, f = _typed(d, where, source, _SCHEDULE_KEYS)
     if kind in ('cycloidal', 'printed'):
         cls = Cycloidal if kind == 'cycloidal' else PrintedReport
-        return cls(start=f.float('start', 0.0),
+        return cls(start=f.float('start', 0.0, within=TIME_RANGE),
                    duration=f.float('duration', gt=0.0, within=SCHEDULE_TIME_RANGE),
-                   from_=f.float('from', 0.0), to=f.float('to'))
+                   from_=f.float('from', 0.0, within=ANGLE_RANGE),
+                   to=f.float('to', within=ANGLE_RANGE))
     if kind == 'hold':
-        return Hold(value=f.float('value'))
-    return SpinUp(omega_s=f.float('omega_s'), T=f.float('T', gt=0.0, within=SCHEDULE_TIME_RANGE),
-                  start=f.float('start', 0.0))
+        return Hold(value=f.float('value', within=ANGLE_RANGE))
+    return SpinUp(omega_s=f.float('omega_s', within=RATE_RANGE),
+                  T=f.float('T', gt=0.0, within=SCHEDULE_TIME_RANGE),
+                  start=f.float('start', 0.0, within=TIME_RANGE))
 
 
 def make_time_function(d, where, source):
@@ -537,13 +567,26 @@ def make_time_function(d, where, source):
     Raises ScenarioError.
     """
     kind, f = _typed(d, where, source, _TIME_FUNCTION_KEYS)
+
+    def factor(key, default=1.0):
+        return f.float(key, default, within=FACTOR_RANGE)
+
     if kind == 'constant':
-        return Constant(scale=f.float('scale', 1.0))
+        return Constant(scale=factor('scale'))
     if kind == 'window':
-        t_on = f.float('t_on')
-        return Window(t_on=t_on, t_off=f.float('t_off', gt=t_on), scale=f.float('scale', 1.0))
+        t_on = f.float('t_on', within=TIME_RANGE)
+        return Window(t_on=t_on, t_off=f.float('t_off', gt=t_on, within=TIME_RANGE),
+                      scale=factor('scale'))
     if kind == 'sine':
-        return Sine(amplitude=f.float('amplitude'), omega=f.float('omega'),
-                    phase=f.float('phase', 0.0))
-    t_peak = f.float('t_peak', gt=0.0)
-    return Hat(t_peak=t_peak, t_end=f.float('t_end', gt=t_peak), peak=f.float('peak', 1.0))
+        return Sine(amplitude=factor('amplitude', REQUIRED),
+                    omega=f.float('omega', within=FREQUENCY_RANGE),
+                    phase=f.float('phase', 0.0, within=ANGLE_RANGE))
+    t_peak = f.float('t_peak', gt=0.0, within=SCHEDULE_TIME_RANGE)
+    t_end = f.float('t_end', gt=t_peak, within=TIME_RANGE)
+    fall = t_end - t_peak
+    if fall < SCHEDULE_TIME_RANGE.low:
+        raise ScenarioError(f'{f.path("t_end")} must be at least {SCHEDULE_TIME_RANGE.low:g} s '
+                            f'after t_peak ({t_peak!r} s; the fall t_end - t_peak must be in '
+                            f'{SCHEDULE_TIME_RANGE.text()}), got {t_end!r}', source,
+                            f.path('t_end'))
+    return Hat(t_peak=t_peak, t_end=t_end, peak=factor('peak'))
