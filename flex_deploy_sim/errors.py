@@ -37,6 +37,20 @@ class ConvergenceError(FlexDeployError, RuntimeError):
         super().__init__(message)
 
 
+class NonFiniteError(ConvergenceError):
+    """A step or an output produced a non-finite number (NaN or infinity).
+
+    A failed step as far as a caller is concerned (a ``ConvergenceError``): the state is not
+    replaced and nothing non-finite is written. ``quantity`` names what was non-finite,
+    ``t`` the time [s] it belongs to.
+    """
+
+    def __init__(self, message, report=None, quantity=None, t=None):
+        self.quantity = quantity
+        self.t = t
+        super().__init__(message, report)
+
+
 class CommandError(FlexDeployError, ValueError):
     """A command (hinge target, trajectory) is invalid and was rejected."""
 

@@ -7,7 +7,7 @@ the same code path.
 
 import math
 
-from flex_deploy_sim.errors import ConvergenceError, ScenarioError
+from flex_deploy_sim.errors import ConvergenceError, NonFiniteError, ScenarioError
 from flex_deploy_sim.fem.dynamics import Inputs
 from flex_deploy_sim.fem.model import build_model
 from flex_deploy_sim.fem.observables import observe
@@ -155,6 +155,8 @@ class Simulation:
         Raises:
             ConvergenceError: the step failed after all step cuts; ``state`` is unchanged
                 and the error carries the ``StepReport``.
+            NonFiniteError: the step converged to a state with a non-finite number (its
+                quantity and time named); ``state`` is unchanged.
         """
         new, report = self.stepper.step(self.state, self.dt, self.inputs)
         self.last_report = report
@@ -166,6 +168,12 @@ class Simulation:
                 f'{report.reason}; last residual history {list(last)})', report)
         n = self._n_steps + 1
         t = self.time_at(n)
+        bad = non_finite_field(new)
+        if bad is not None:
+            raise NonFiniteError(
+                f'the step from t = {report.t:.6g} s to t = {t:.6g} s (dt = {self.dt:g} s) '
+                f'gave a non-finite {bad} ({STATE_FIELDS[bad]}); the run stops at '
+                f't = {self.t:.6g} s, the last finite state', report, bad, t)
         if new.t != t:
             # The stepper adds dt to the previous time: equal to t0 + n dt up to an ulp or
             # so per step; the integer count keeps it exact over any number of steps.
@@ -207,6 +215,29 @@ class Simulation:
                 if callback:
                     callback(obs)
         return obs
+
+
+STATE_FIELDS = {'x': 'node positions', 'R': 'node rotations', 'v': 'node velocities',
+                'W': 'node angular velocities', 'a': 'node accelerations',
+                'A': 'node angular accelerations', 'hub_angle': 'hub angle'}
+"""The fields of a ``State`` checked after every step, and what they hold."""
+
+
+def non_finite_field(state):
+    """Return the name of the first field of ``STATE_FIELDS`` of ``state`` that is not finite.
+
+    None when every value is finite. One sum over the fields first (finite exactly when all
+    values are, short of an overflow, itself a failure), so the check costs a few
+    microseconds a step.
+    """
+    values = [getattr(state, name) for name in STATE_FIELDS]
+    if math.isfinite(sum(float(v.sum()) if hasattr(v, 'sum') else float(v) for v in values)):
+        return None
+    for name, value in zip(STATE_FIELDS, values):
+        total = float(value.sum()) if hasattr(value, 'sum') else float(value)
+        if not math.isfinite(total):
+            return name
+    return 'sum of the state'
 
 
 def _at_time(state, t):

@@ -107,6 +107,7 @@ from flex_deploy_sim.fem import dynamics as dyn
 from flex_deploy_sim.fem.modes import linearise
 from flex_deploy_sim.fem.rotations import exp_so3, log_so3
 from flex_deploy_sim.reduced import _floating_kernels as kern
+from flex_deploy_sim.scenario.loader import MODE_KIND_ALIASES, MODE_KINDS, reduced_refusal
 from flex_deploy_sim.solver import integrators
 from flex_deploy_sim.solver.integrators import State, StepReport
 
@@ -221,27 +222,33 @@ def check_scenario(scenario, n_modes=None):
     """Raise ``ScenarioError`` unless the floating model can run ``scenario``.
 
     It needs a hub with a free rotation (its translation fixed or free), no orbit, and one
-    bar clamped to the hub (no hinges); ``n_modes`` (when given) must be >= 0.
+    bar clamped to the hub (no hinges: ``scenario.loader.reduced_refusal``, which loading a
+    ``reduced:`` block checks too); ``n_modes`` (when given) must be >= 0.
     """
     src = scenario.source
     head = 'reduced.method: floating'
-    if scenario.hub is None:
-        raise ScenarioError(f'{head} needs a hub (the floating frame is the hub frame); hub '
-                            'is missing', src, 'hub')
-    if scenario.orbit is not None:
-        raise ScenarioError(f'{head} does not model an orbit (gravity gradient); orbit must '
-                            'be absent', src, 'orbit')
-    if scenario.hub.rotation_mode != 'free':
-        raise ScenarioError(f'{head} needs a free hub rotation; hub.rotation.mode is '
-                            f'{scenario.hub.rotation_mode!r} (valid: free)', src,
-                            'hub.rotation.mode')
-    if len(scenario.bars) > 1:
-        raise ScenarioError(f'{head} needs bars clamped to the hub; bars[1].connection.type '
-                            'is hinge (valid: one bar, bars[0], with connection type clamp)',
-                            src, 'bars[1].connection.type')
+    refusal = reduced_refusal(scenario, 'floating')
+    if refusal is not None:
+        raise ScenarioError(refusal[0], src, refusal[1])
     if n_modes is not None and n_modes < 0:
         raise ScenarioError(f'{head}: reduced.n_modes must be >= 0, got {n_modes}', src,
                             'reduced.n_modes')
+
+
+def _kinds(kinds):
+    """Return ``kinds`` (None or names of mode kinds, ``bending`` allowed) as mode kinds.
+
+    Raises ValueError naming an unknown kind.
+    """
+    if kinds is None:
+        return None
+    allowed = tuple(k for k in MODE_KINDS if k != 'rigid')
+    out = tuple(MODE_KIND_ALIASES.get(k, k) for k in kinds)
+    bad = [k for k in out if k not in allowed]
+    if bad:
+        raise ValueError(f'mode kinds must be among {", ".join(allowed)} (or bending), got '
+                         f'{", ".join(map(str, bad))}')
+    return out
 
 
 def _bar_frame(model):
@@ -754,6 +761,7 @@ class FloatingStepper:
         if n_modes is None:
             n_modes = 4 if reduced_settings is None else reduced_settings.n_modes
         check_scenario(sc, n_modes)
+        kinds = _kinds(kinds)
         if nonlinearity not in NONLINEARITIES:
             raise ValueError(f'nonlinearity must be one of {NONLINEARITIES}, got '
                              f'{nonlinearity!r}')

@@ -46,7 +46,7 @@ import time
 
 import numpy as np
 
-from flex_deploy_sim.errors import FlexDeployError, RecordingError
+from flex_deploy_sim.errors import FlexDeployError, NonFiniteError, RecordingError
 from flex_deploy_sim.simulation import Simulation
 from flex_deploy_sim.studies.common import add_scenario_arguments
 
@@ -98,6 +98,25 @@ class _Progress:
     def close(self):
         if self.bar is not None:
             self.bar.close()
+
+
+UNDEFINED_COLUMNS = ('tip_deflection',)
+"""Columns that are NaN where they have no meaning (no hub: ``observables.tip_deflection``)."""
+
+
+def check_finite_row(row, header):
+    """Raise NonFiniteError naming the first non-finite value of ``row`` (column and time).
+
+    NaN is allowed in ``UNDEFINED_COLUMNS``, an infinity nowhere.
+    """
+    for name, value in zip(header, row):
+        value = float(value)
+        if math.isfinite(value) or (math.isnan(value) and name in UNDEFINED_COLUMNS):
+            continue
+        t = float(row[0])
+        raise NonFiniteError(f'the run gave a non-finite {name} ({value!r}) at t = {t:.6g} s; '
+                             f'the run stops there, the samples before it are kept',
+                             quantity=name, t=t)
 
 
 def _nan_max(a, b):
@@ -300,7 +319,8 @@ def stream_batch(scenario, overrides=None, csv_path=None, quiet=False, mcap_path
     Raises:
         ScenarioError: the scenario or an override is invalid.
         ConvergenceError: a step failed; the rows and messages up to the last converged
-            step have been written first.
+            step have been written first. Its ``NonFiniteError`` kind: a step or a sample
+            gave a non-finite number (named with its time); nothing non-finite is written.
         RecordingError: a file cannot be created or written (unwritable path, full disk);
             the message names the file, the OS's reason and what the file keeps (the rows
             and messages before the failure). The run stops there; both files are closed.
@@ -321,9 +341,11 @@ def stream_batch(scenario, overrides=None, csv_path=None, quiet=False, mcap_path
             _remove(recording.path)
         raise
     progress = _Progress(sim.scenario.duration, not quiet)
+    header = csv_header(n_hinges)
 
     def on_sample(obs):
         row = csv_row(sim, obs)
+        check_finite_row(row, header)
         summary.add(row)
         if on_row is not None:
             on_row(row)

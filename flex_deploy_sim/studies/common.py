@@ -1,9 +1,37 @@
 """What the study sub-commands share: running one into a folder and saying what it wrote."""
 
+import os
+from pathlib import Path
 import sys
+import tempfile
 import time
 
-from flex_deploy_sim.errors import FlexDeployError
+from flex_deploy_sim.errors import FlexDeployError, RecordingError
+
+
+def os_reason(exc):
+    """Return the OS's reason of an OSError (``strerror``), or its text."""
+    return (getattr(exc, 'strerror', None) or str(exc)) or type(exc).__name__
+
+
+def prepare_output_dir(path, option='--out'):
+    """Create the output folder ``path`` (with its parents), check it takes a file; return it.
+
+    Raises:
+        RecordingError: the folder cannot be created or written (read-only, a path under a
+            regular file, a regular file in its place): one line naming the option, the path
+            and the OS's reason.
+    """
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix='.flex_deploy_sim_probe_', dir=out)
+        os.close(fd)
+        os.remove(probe)
+    except OSError as exc:
+        raise RecordingError(f'cannot write into the {option} folder {str(path)!r}: '
+                             f'{os_reason(exc)}') from None
+    return out
 
 
 def study_command(tag, study, outputs):
@@ -14,15 +42,23 @@ def study_command(tag, study, outputs):
         study: ``study(out_dir, quick=...)``, which writes the study into ``out_dir``.
         outputs: what it writes, for the closing line.
 
-    The returned function runs ``study(args.out, quick=args.quick)`` and returns 0, or prints
-    ``error: ...`` on stderr and returns 1 on a ``FlexDeployError`` (as ``simulate`` does).
+    The returned function checks that ``args.out`` can be written (``prepare_output_dir``),
+    runs ``study(args.out, quick=args.quick)`` and returns 0, or prints ``error: ...`` on
+    stderr and returns 1 on a ``FlexDeployError`` (as ``simulate`` does) or a file that
+    cannot be written on the way.
     """
     def run(args):
         start = time.perf_counter()
         try:
+            prepare_output_dir(args.out)
             study(args.out, quick=args.quick)
         except FlexDeployError as exc:
             print(f'error: {exc}', file=sys.stderr)
+            return 1
+        except OSError as exc:
+            where = f' {exc.filename}' if getattr(exc, 'filename', None) else ''
+            print(f'error: cannot write{where} (--out {args.out}): {os_reason(exc)}',
+                  file=sys.stderr)
             return 1
         print(f'[{tag}] wrote {outputs} into {args.out} in '
               f'{time.perf_counter() - start:.0f} s')

@@ -57,7 +57,7 @@ from flex_deploy_sim import __version__
 from flex_deploy_sim.errors import FlexDeployError, ScenarioError
 from flex_deploy_sim.scenario.loader import _parse_yaml, _split_key, Hinge, load_scenario
 from flex_deploy_sim.studies.batch import csv_header, run_batch
-from flex_deploy_sim.studies.common import add_scenario_arguments
+from flex_deploy_sim.studies.common import add_scenario_arguments, prepare_output_dir
 
 EXIT_FAILED_RUNS = 3
 """Exit code of a sweep that finished with at least one failed run."""
@@ -557,8 +557,7 @@ def _sweep(scenario, vary, points, runs, out, sets, jobs, client, rigid, retry_f
            stream):
     """Run the planned sweep (see :func:`run_sweep`); return its SweepResult."""
     out = Path(out if out is not None else f'sweep_{Path(str(scenario)).stem}')
-    runs_dir = out / 'runs'
-    runs_dir.mkdir(parents=True, exist_ok=True)
+    runs_dir = prepare_output_dir(out / 'runs')
     records = {}
     todo = []
     for digest, sc in runs.items():
