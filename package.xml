@@ -37,6 +37,11 @@
        recordings back with its ROS 2 decoder (mcap_ros2). A pip key cannot be released on
        the ROS buildfarm, so this package is built from source. -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- Required, no rosdep key usable here (pip install ruckig==0.19.4, requirements.txt):
+       ruckig plans the hinge moves (flex_deploy_sim/ros/commands.py). The ROS package
+       `ruckig` of the Jazzy distribution builds the C++ library without its Python module
+       (BUILD_PYTHON_MODULE is off by default), and rosdep's python.yaml has no pip key for
+       it, so it cannot be an exec_depend. -->
   <!-- Optional, no rosdep key (pip install threadpoolctl): caps BLAS at one thread for the
        small dense factorisations; without it set OPENBLAS_NUM_THREADS=1 (README). -->
 

@@ -114,12 +114,37 @@ def test_move_from_rest_reaches_target_at_rest_within_limits():
     _assert_fd_derivatives(s, _interior_times(s), MAX_RATE, MAX_ACCEL)
 
 
-def test_move_from_rest_is_the_shortest_one():
-    """One of the two limits is reached (to 1e-9): the duration is the shortest allowed."""
-    s = plan_move(0.0, 0.0, 0.0, 0.0, 1.0, MAX_RATE, MAX_ACCEL)
-    _, states = _samples(s)
-    ratio = max(np.abs(states[:, 1]).max() / MAX_RATE, np.abs(states[:, 2]).max() / MAX_ACCEL)
-    assert abs(ratio - 1.0) <= 1e-6    # the sampled peak is within 1e-6 of the analytic one
+def _rest_to_rest_duration(travel, v, a, j):
+    """Return the closed-form shortest rest-to-rest duration [s] within rate, accel, jerk.
+
+    The peak acceleration is ``min(a, sqrt(v j))``. With ``v j >= a^2`` reaching ``v``
+    takes ``v/a + a/j`` over ``v (v/a + a/j) / 2``: a cruise when the travel allows it
+    (``D/v + v/a + a/j``), else a peak rate ``vp`` with ``vp^2/a + vp a/j = D`` while
+    ``vp >= a^2/j`` (``2 (vp/a + a/j)``). With ``v j < a^2`` the rate is reached in
+    ``2 sqrt(v/j)`` over ``v sqrt(v/j)`` (``D/v + 2 sqrt(v/j)``). Otherwise four jerk
+    phases ``t1 = (D / (2 j))^(1/3)``: ``4 t1``.
+    """
+    d = abs(travel)
+    if v * j >= a * a:
+        if d >= v * (v / a + a / j):
+            return d / v + v / a + a / j
+        vp = 0.5 * a * (-a / j + math.sqrt((a / j) ** 2 + 4.0 * d / a))
+        if vp >= a * a / j:
+            return 2.0 * (vp / a + a / j)
+    elif d >= 2.0 * v * math.sqrt(v / j):
+        return d / v + 2.0 * math.sqrt(v / j)
+    return 4.0 * (d / (2.0 * j)) ** (1.0 / 3.0)
+
+
+@pytest.mark.parametrize('travel', [1e-4, 0.05, 0.4, 1.0, 3.0, -2.0])
+@pytest.mark.parametrize('max_jerk', [None, 0.02, 1.0])
+def test_move_from_rest_is_the_shortest_one(travel, max_jerk):
+    """The duration is the closed-form jerk-limited rest-to-rest one (None: a^2/v = 0.08)."""
+    j = MAX_ACCEL ** 2 / MAX_RATE if max_jerk is None else max_jerk
+    s = plan_move(0.0, 0.0, 0.0, 0.0, travel, MAX_RATE, MAX_ACCEL, max_jerk=max_jerk)
+    assert s.end_time == pytest.approx(_rest_to_rest_duration(travel, MAX_RATE, MAX_ACCEL, j),
+                                       rel=1e-9)
+    _assert_limits(s, MAX_RATE, MAX_ACCEL)
 
 
 def test_move_from_moving_state_is_continuous_and_within_limits():
@@ -134,7 +159,7 @@ def test_move_from_moving_state_is_continuous_and_within_limits():
 
 def test_move_reversing_direction_overshoots_inside_the_limits():
     """Moving away from the target: the planned motion turns round, within the limits."""
-    s = plan_move(0.0, 0.5, 0.45, 0.1, 0.0, MAX_RATE, MAX_ACCEL, limits=LIMITS[0])
+    s = plan_move(0.0, 0.5, 0.45, 0.0, 0.0, MAX_RATE, MAX_ACCEL, limits=LIMITS[0])
     low, high = s.value_range(0.0, s.end_time)
     assert high > 0.5 and low >= 0.0 - 1e-12
     _assert_c2_at_knots(s)
@@ -144,13 +169,18 @@ def test_move_reversing_direction_overshoots_inside_the_limits():
 def test_move_accelerating_at_the_rate_limit_brakes_first():
     """At max_rate with accel away from zero the rate must exceed the limit briefly.
 
-    The plan is then a brake segment then a rest-to-rest move; the latter respects the limits.
+    The first phase takes the acceleration from a0 = 0.05 down at full jerk ``j = a^2/v =
+    0.08``: the rate peaks at ``v0 + a0^2 / (2 j)`` after ``a0 / j`` = 0.625 s and is back
+    at max_rate after ``2 a0 / j``, where the phase ends; then the limits hold.
     """
+    j = MAX_ACCEL ** 2 / MAX_RATE
     s = plan_move(0.0, 0.0, MAX_RATE, 0.05, 1.5, MAX_RATE, MAX_ACCEL, limits=LIMITS[0])
-    assert len(s.coefficients) == 2
     _assert_state(s.evaluate(0.0), (0.0, MAX_RATE, 0.05))
     _assert_c2_at_knots(s)
     _assert_state(s.evaluate(s.end_time), (1.5, 0.0, 0.0))
+    assert s.knots[1] == pytest.approx(2 * 0.05 / j, rel=1e-9)
+    _assert_state(s.evaluate(0.05 / j)[1:], (MAX_RATE + 0.05 ** 2 / (2 * j), 0.0))
+    _assert_limits(s, MAX_RATE + 0.05 ** 2 / (2 * j), MAX_ACCEL)
     _assert_limits(s, MAX_RATE, MAX_ACCEL, t_from=s.knots[1])
     _assert_fd_derivatives(s, _interior_times(s), MAX_RATE, MAX_ACCEL)
 
@@ -374,12 +404,13 @@ def test_commander_array_replans_every_hinge():
 
 def test_commander_trajectory_follows_the_points():
     current = _current()
-    points = [(1.0, [0.8], []), (3.0, [0.2], [])]
+    points = [(5.0, [0.8], []), (10.0, [0.2], [])]
     new = _commander().apply_targets(2.0, current, 'trajectory', (['root'], points))
     assert new[1] is current[1] and new[2] is current[2]
     _assert_state(new[0].evaluate(2.0), current[0].evaluate(2.0))
-    assert abs(new[0].evaluate(3.0)[0] - 0.8) <= CONT_TOL
-    _assert_state(new[0].evaluate(5.0), (0.2, 0.0, 0.0))
+    assert abs(new[0].evaluate(7.0)[0] - 0.8) <= CONT_TOL
+    _assert_state(new[0].evaluate(12.0), (0.2, 0.0, 0.0))
+    _assert_limits(new[0], MAX_RATE, MAX_ACCEL)
 
 
 def test_commander_new_target_mid_move_is_continuous():
@@ -407,7 +438,7 @@ def test_commander_rejects_bad_commands_and_changes_nothing(kind, payload, expec
 
 
 def test_commander_is_deterministic():
-    points = [(1.0, [0.8, 0.4], []), (2.0, [0.2, 0.1], [])]
+    points = [(5.0, [0.8, 0.4], []), (10.0, [0.2, 0.1], [])]
     runs = [_commander().apply_targets(1.5, _current(), 'trajectory', (['root', 'tip'], points))
             for _ in range(2)]
     assert runs[0] == runs[1]

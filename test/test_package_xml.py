@@ -2,8 +2,8 @@
 
 The keys below were checked by hand against ros/rosdistro's ``rosdep/python.yaml`` (its 2025
 state, with ``noble`` entries) and ``jazzy/distribution.yaml`` (rcl_interfaces and ament_lint
-repositories): a key used in package.xml must be one of them. threadpoolctl, mcap, dask and
-distributed have no key there.
+repositories): a key used in package.xml must be one of them. threadpoolctl, mcap, dask,
+distributed and ruckig (Python module) have no key there.
 """
 
 import ast
@@ -23,6 +23,8 @@ ROSDEP_KEYS = {
 }
 #: Imported only when present (each import sits in a try or behind an option): no key.
 OPTIONAL = {'threadpoolctl', 'tqdm', 'distributed'}
+#: Required, but without a usable rosdep key (package.xml says why): pinned in requirements.txt.
+PIP_ONLY = {'ruckig'}
 #: The linters the lint test runs (setup.cfg) and their keys.
 LINT_KEYS = {'python3-flake8', 'python3-flake8-docstrings', 'python3-flake8-quotes',
              'python3-flake8-import-order', 'python3-pep8-naming'}
@@ -62,11 +64,15 @@ def test_every_import_is_declared_under_a_resolvable_key():
     deps = _depends()
     run = deps['exec_depend'] | deps['depend']
     test = run | deps['test_depend']
-    for name in sorted(_imports('flex_deploy_sim') - OPTIONAL):
+    pinned = {line.split('==')[0].strip().lower()
+              for line in (ROOT / 'requirements.txt').read_text().splitlines()
+              if '==' in line and not line.startswith('#')}
+    assert PIP_ONLY <= pinned, f'not pinned in requirements.txt: {sorted(PIP_ONLY - pinned)}'
+    for name in sorted(_imports('flex_deploy_sim') - OPTIONAL - PIP_ONLY):
         key = name if name in ROS_PACKAGES else ROSDEP_KEYS.get(name)
         assert key is not None, f'{name}: imported by the package, no rosdep key known'
         assert key in run, f'{name}: package.xml has no exec_depend {key}'
-    for name in sorted(_imports('test') - OPTIONAL):
+    for name in sorted(_imports('test') - OPTIONAL - PIP_ONLY):
         key = name if name in ROS_PACKAGES else ROSDEP_KEYS.get(name)
         assert key is not None, f'{name}: imported by the tests, no rosdep key known'
         assert key in test, f'{name}: package.xml has no test_depend (or exec_depend) {key}'

@@ -1,7 +1,7 @@
 """Hinge commands: validation of incoming commands and smooth motion planning.
 
-Pure Python (numpy and scipy, no rclpy): the ROS node converts its messages to plain lists
-and calls these functions. Three command kinds, after issue 4 ("Commands in"):
+Pure Python (numpy, scipy and ruckig, no rclpy): the ROS node converts its messages to plain
+lists and calls these functions. Three command kinds:
 
 * ``targets`` (sensor_msgs/JointState): hinge names, target angles [rad], optional maximum
   rates [rad/s]; see :func:`validate_joint_targets` and :func:`plan_move`;
@@ -19,20 +19,20 @@ node can validate every command of a burst and plan only the newest one per hing
 Every planned motion is a :class:`PiecewiseQuintic`, a schedule with the protocol of
 :mod:`flex_deploy_sim.scenario.schedules`: ``evaluate(t) -> (value, rate, accel)`` [rad], [rad/s],
 [rad/s^2], ``value_range(t0, t1)`` and ``to_dict()``. Each segment ``k`` is a polynomial of
-degree <= 5 in the local time ``u = t - knots[k]`` [s], so value, rate and acceleration are
-continuous at every knot by construction (quintic Hermite interpolation of the state
-``(p, v, a)`` at both ends of each segment).
+degree <= 5 in the local time ``u = t - knots[k]`` [s]. A move to a target is ruckig's
+time-optimal jerk-limited trajectory (the generator MoveIt 2 uses), converted exactly: each
+of its constant-jerk phases is one cubic segment (:func:`schedule_from_ruckig`), so the
+angle is C2 and the jerk piecewise constant. A trajectory is a C2 piecewise quintic Hermite
+through its points (interior segments: the clamped cubic spline).
 
-Symbols: ``p`` angle [rad], ``v`` rate [rad/s], ``a`` acceleration [rad/s^2], ``h`` or ``T``
-a segment duration [s], ``s = u / T`` the normalised time of a segment, ``D`` the travel.
-Planning is deterministic: the same inputs give the same schedule, so a recorded command
-stream re-applied at the same sim times reproduces a run.
+Symbols: ``p`` angle [rad], ``v`` rate [rad/s], ``a`` acceleration [rad/s^2], ``j`` jerk
+[rad/s^3], ``h`` or ``T`` a segment duration [s], ``s = u / T`` the normalised time of a
+segment. Planning is deterministic: the same inputs give the same schedule, so a recorded
+command stream re-applied at the same sim times reproduces a run.
 
-Cost (issue 12, bench/bench_flood.py): planning a move from a moving state takes about
-0.25 ms of CPU (closed-form extremes of the rest-ended quintic, a sampled screen of the
-duration grid in one matrix product, an interpolating search of the boundary); the old
-search took about 34 ms. A trajectory costs O(m) time and memory (scipy's banded cubic
-spline, vectorised segments and extremes): 10,000 points in about 0.15 s.
+Cost (bench/bench_flood.py): one ruckig calculation per move (tens of microseconds). A
+trajectory costs O(m) time and memory (scipy's banded cubic spline, vectorised segments and
+the exact extremes of angle, rate and acceleration): 10,000 points in a fraction of a second.
 """
 
 import bisect
@@ -42,6 +42,7 @@ import math
 import time
 
 import numpy as np
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 from scipy.interpolate import CubicSpline
 
 from flex_deploy_sim.errors import CommandError
@@ -54,15 +55,7 @@ MAX_TRAJECTORY_POINTS = 10_000
 #: How many planning times :class:`HingeCommander` keeps (``plan_seconds``), newest last.
 PLAN_TIMES_KEPT = 200_000
 
-# Duration search of plan_move: log-spaced candidates around a characteristic time, then
-# a search of the bracket [last infeasible, first feasible] down to a relative width.
-_GRID_DECADES = (-3.0, 3.0)
-_GRID_POINTS = 241          # 40 per decade
-_GRID_UNIT = np.logspace(_GRID_DECADES[0], _GRID_DECADES[1], _GRID_POINTS)
-_BOUNDARY_RTOL = 1e-12
-# A brake whose worst limit ratio is this close (relative) to the best one counts as best.
-_BRAKE_RTOL = 1e-9
-# Rounding allowance of the hinge-limit checks: a move that ends exactly on a limit is inside.
+# Rounding allowance of the limit checks: a move that ends exactly on a limit is inside.
 _LIMIT_RTOL = 1e-12
 # Derivative coefficients below this fraction of the largest are dropped before root finding
 # (a cubic spline segment's quartic and quintic terms are rounding noise).
@@ -145,7 +138,13 @@ class PiecewiseQuintic:
 
 
 def _window_value_range(coefficients, h, s_lo, s_hi):
-    """Return (min, max) over segments of their values on the windows ``[s_lo, s_hi]``.
+    """Return (min, max) over all segments of :func:`_window_ranges`."""
+    low, high = _window_ranges(coefficients, h, s_lo, s_hi)
+    return float(low.min()), float(high.max())
+
+
+def _window_ranges(coefficients, h, s_lo, s_hi):
+    """Return (min, max), each shape (n,), of each segment's values on ``[s_lo, s_hi]``.
 
     ``coefficients``: shape (n, 6), power basis in ``u`` [s]; ``h``: shape (n,), the
     durations [s]; ``s_lo``, ``s_hi``: shape (n,), windows in normalised time ``s = u / h``
@@ -182,7 +181,7 @@ def _window_value_range(coefficients, h, s_lo, s_hi):
     values = np.zeros_like(s)
     for i in range(5, -1, -1):
         values = values * s + q[:, i:i + 1]
-    return float(values.min()), float(values.max())
+    return values.min(axis=1), values.max(axis=1)
 
 
 def quintic_hermite(p0, v0, a0, p1, v1, a1, h):
@@ -207,130 +206,6 @@ def _quintic_hermite_many(p0, v0, a0, p1, v1, a1, h):
         2.0 * h ** 4)
     c5 = (12.0 * dp - 6.0 * (v1 + v0) * h - (a0 - a1) * h * h) / (2.0 * h ** 5)
     return np.stack([p0, v0, 0.5 * a0, c3, c4, c5], axis=1)
-
-
-# ----------------------------------------------------------------------------------------------
-# Extremes of a segment that ends at rest
-# ----------------------------------------------------------------------------------------------
-#
-# In normalised time s = u / T, the quintic Hermite from (p0, v0, a0) to (p0 + D, 0, 0) is
-# q(s) = p0 + V s + A s^2 / 2 + c3 s^3 + c4 s^4 + c5 s^5 with V = v0 T, A = a0 T^2 and
-# c3 = 10 D - 6 V - 3 A / 2, c4 = -15 D + 8 V + 3 A / 2, c5 = 6 D - 3 V - A / 2. Since
-# q'(1) = q''(1) = 0, q'(s) = (1 - s)^2 k(s) and q''(s) = (1 - s) g(s) with the quadratics
-# k = (V, A + 2 V, 5 c5) and g = (A, 6 c3 + A, -20 c5) (ascending powers), and
-# q'''(s) = 6 c3 + 24 c4 s + 60 c5 s^2. Every extreme on [0, 1] is therefore at an end or at
-# a root of a quadratic: closed form, a few microseconds in plain floats, or one numpy
-# expression for a whole duration grid. The rate is q' / T, the acceleration q'' / T^2.
-
-
-def _quadratic_points(k0, k1, k2):
-    """Return points of (0, 1): the real roots of ``k0 + k1 s + k2 s^2`` and its vertex.
-
-    The callers take extremes over candidate points, where any extra point of [0, 1] is
-    harmless; the vertex stands for a double root computed as a close complex pair.
-    """
-    if k2 != 0.0:
-        vertex = -k1 / (2.0 * k2)
-        disc = k1 * k1 - 4.0 * k2 * k0
-        if disc >= 0.0:
-            q = -0.5 * (k1 + math.copysign(math.sqrt(disc), k1))
-            points = (vertex, q / k2, k0 / q) if q != 0.0 else (vertex, q / k2)
-        else:
-            points = (vertex,)
-    elif k1 != 0.0:
-        points = (-k0 / k1,)
-    else:
-        return ()
-    return [s for s in points if 0.0 < s < 1.0]
-
-
-def _rest_interior_extremes(V, A, D):
-    """Return (min, max of q - p0, max |q'|, max |q''|) at the critical points in (0, 1).
-
-    Normalised as above; ``inf, -inf, -inf, -inf`` where there is none. With the ends
-    (:func:`_rest_extremes`) these are the exact extremes on [0, 1]. (Plain float code:
-    the planner evaluates it some ten times per move.)
-    """
-    c3 = 10.0 * D - 6.0 * V - 1.5 * A
-    c4 = -15.0 * D + 8.0 * V + 1.5 * A
-    c5 = 6.0 * D - 3.0 * V - 0.5 * A
-    k1, k2 = A + 2.0 * V, 5.0 * c5
-    g1, g2 = 6.0 * c3 + A, -20.0 * c5
-    vmin, vmax = math.inf, -math.inf
-    for s in _quadratic_points(V, k1, k2):
-        value = s * (V + s * (0.5 * A + s * (c3 + s * (c4 + s * c5))))
-        if value < vmin:
-            vmin = value
-        if value > vmax:
-            vmax = value
-    rate = -math.inf
-    for s in _quadratic_points(A, g1, g2):
-        r = (1.0 - s) * (1.0 - s) * abs(V + s * (k1 + s * k2))
-        if r > rate:
-            rate = r
-    accel = -math.inf
-    for s in _quadratic_points(6.0 * c3, 24.0 * c4, 60.0 * c5):
-        r = (1.0 - s) * abs(A + s * (g1 + s * g2))
-        if r > accel:
-            accel = r
-    return vmin, vmax, rate, accel
-
-
-def _rest_extremes(V, A, D):
-    """Return (min, max of q - p0, max |q'|, max |q''|) on [0, 1] (normalised, see above).
-
-    The ends give q - p0 = 0 and D, |q'| = |V| and 0, |q''| = |A| and 0.
-    """
-    vmin, vmax, rate, accel = _rest_interior_extremes(V, A, D)
-    return min(vmin, 0.0, D), max(vmax, 0.0, D), max(rate, abs(V)), max(accel, abs(A))
-
-
-def _quadratic_points_many(k0, k1, k2):
-    """Return candidate points, shape (3, n), in [0, 1]: :func:`_quadratic_points` for arrays.
-
-    The two roots (from the clamped discriminant) and the vertex, clipped into [0, 1];
-    undefined ones (a vanishing quadratic) are 0. As there, extra points are harmless.
-    """
-    with np.errstate(all='ignore'):
-        q = -0.5 * (k1 + np.copysign(np.sqrt(np.maximum(k1 * k1 - 4.0 * k2 * k0, 0.0)), k1))
-        points = np.stack([q / k2, k0 / q, -0.5 * k1 / k2])
-    return np.fmin(np.fmax(points, 0.0), 1.0)       # fmax maps nan to 0
-
-
-def _rest_rate_accel_many(V, A, D):
-    """Return (max |q'|, max |q''|) of :func:`_rest_extremes` for arrays (broadcast)."""
-    c3 = 10.0 * D - 6.0 * V - 1.5 * A
-    c5 = 6.0 * D - 3.0 * V - 0.5 * A
-    k1, k2 = A + 2.0 * V, 5.0 * c5
-    g1, g2 = 6.0 * c3 + A, -20.0 * c5
-    s = _quadratic_points_many(A, g1, g2)
-    rate = np.maximum(((1.0 - s) ** 2 * np.abs(V + s * (k1 + s * k2))).max(axis=0), np.abs(V))
-    s = _quadratic_points_many(6.0 * c3, 24.0 * (-15.0 * D + 8.0 * V + 1.5 * A), 60.0 * c5)
-    accel = np.maximum(((1.0 - s) * np.abs(A + s * (g1 + s * g2))).max(axis=0), np.abs(A))
-    return rate, accel
-
-
-def _sample_basis(s):
-    """Return the (3, 3 n) basis of the rest-ended quintic at the points ``s``, shape (n,).
-
-    Rows: the factors of V, A and D (above); columns: the angle q - p0, then q', then q''.
-    """
-    value = np.stack([s - 6 * s**3 + 8 * s**4 - 3 * s**5,
-                      0.5 * s**2 - 1.5 * s**3 + 1.5 * s**4 - 0.5 * s**5,
-                      10 * s**3 - 15 * s**4 + 6 * s**5])
-    rate = np.stack([1 - 18 * s**2 + 32 * s**3 - 15 * s**4,
-                     s - 4.5 * s**2 + 6 * s**3 - 2.5 * s**4,
-                     30 * s**2 - 60 * s**3 + 30 * s**4])
-    accel = np.stack([-36 * s + 96 * s**2 - 60 * s**3,
-                      1 - 9 * s + 18 * s**2 - 10 * s**3,
-                      60 * s - 180 * s**2 + 120 * s**3])
-    return np.concatenate([value, rate, accel], axis=1)
-
-
-_SAMPLE_POINTS = np.linspace(0.0, 1.0, 33)
-_SCREEN_CHUNK = 40          # one decade of the duration grid: the first feasible point is
-#                             usually in the decade above the necessary duration
-_SAMPLE_BASIS = _sample_basis(_SAMPLE_POINTS)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -372,14 +247,12 @@ def _check_limits(limits):
     return lo, hi
 
 
-def _rest_to_rest_duration(travel, max_rate, max_accel):
-    """Return the shortest duration [s] of a rest-to-rest quintic with the given limits.
-
-    The profile ``10 s^3 - 15 s^4 + 6 s^5`` has peak rate ``15/8 D/T`` (at s = 1/2) and peak
-    acceleration ``10/sqrt(3) D/T^2`` (at s = 1/2 -+ sqrt(3)/6).
-    """
-    d = abs(travel)
-    return max(15.0 * d / (8.0 * max_rate), math.sqrt(10.0 * d / (math.sqrt(3.0) * max_accel)))
+def _check_jerk(max_jerk):
+    """Return ``max_jerk`` [rad/s^3] as a finite float > 0, or raise CommandError."""
+    j = _check_number(max_jerk, 'max_jerk')
+    if j <= 0.0:
+        raise CommandError(f'max_jerk must be > 0 rad/s^3, got {j!r}')
+    return j
 
 
 def _inside(vmin, vmax, lo, hi):
@@ -388,198 +261,204 @@ def _inside(vmin, vmax, lo, hi):
     return lo - tol <= vmin and vmax <= hi + tol
 
 
-def _duration_grid(t_ref):
-    """Return the deterministic log-spaced candidate durations around ``t_ref`` [s]."""
-    return t_ref * _GRID_UNIT
+def default_max_jerk(max_rate, max_accel):
+    """Return the default jerk limit [rad/s^3], ``max_accel**2 / max_rate``.
 
-
-def _to_rest_excess(p0, v0, a0, target, T, max_rate, max_accel, lo, hi):
-    """Return the worst limit excess of the move of duration ``T`` [s] to rest at ``target``.
-
-    The quintic from (p0, v0, a0) to (target, 0, 0): the largest of |rate|/max_rate - 1,
-    |accel|/max_accel - 1 and the distances [rad] by which the angle leaves [lo, hi] (with
-    the rounding allowance of :func:`_inside`). The move respects every limit if and only
-    if the excess is <= 0; the extremes are exact (:func:`_rest_extremes`).
-
-    Returns ``(excess, parts)``: ``parts`` are those four excesses over the critical points
-    inside the move only (-inf where there is none). The ends do not depend on ``T`` (the
-    state at the start, rest at the target), so where a limit is first met it is met
-    inside the move, by one of the parts, which crosses zero smoothly there; ``excess``
-    may instead sit on an end's constant value, or switch between parts, which misleads an
-    interpolating search (:func:`_refine_boundary`).
+    With it, a move from rest that reaches ``max_rate`` has a triangular acceleration that
+    just touches ``max_accel``: the acceleration ramps up and down in ``max_rate /
+    max_accel`` each (the time the rate takes to reach its limit at full acceleration), so
+    the rate rises smoothly over ``2 max_rate / max_accel``, like a cycloid, with no step
+    in the acceleration. (A larger jerk gives shorter moves with sharper acceleration
+    corners; ``max_rate`` is then still reached.)
     """
-    V, A, D = v0 * T, a0 * T * T, target - p0
-    imin, imax, irate, iaccel = _rest_interior_extremes(V, A, D)
-    end_lo, end_hi = (p0, p0 + D) if D >= 0.0 else (p0 + D, p0)
-    vmin = p0 + imin if p0 + imin < end_lo else end_lo
-    vmax = p0 + imax if p0 + imax > end_hi else end_hi
-    tol = _LIMIT_RTOL * max(1.0, abs(vmin), abs(vmax))
-    low, high = lo - tol, hi + tol
-    parts = (irate / T / max_rate - 1.0, iaccel / (T * T) / max_accel - 1.0,
-             low - (p0 + imin), (p0 + imax) - high)
-    return max(abs(V) / T / max_rate - 1.0, abs(A) / (T * T) / max_accel - 1.0,
-               low - end_lo, end_hi - high, *parts), parts
+    return max_accel * max_accel / max_rate
 
 
-def _sampled_feasible(p0, v0, a0, target, grid, max_rate, max_accel, lo, hi):
-    """Return, for each duration of ``grid``, False where the move is surely infeasible.
+def _phase_segment(p, v, a, j):
+    """Return the coefficients (6,) of a constant-jerk phase from state (p, v, a), jerk j."""
+    return (float(p), float(v), 0.5 * float(a), float(j) / 6.0, 0.0, 0.0)
 
-    The move's angle, rate and acceleration are linear in (V, A, D) = (v0 T, a0 T^2,
-    target - p0) with fixed polynomials in ``s`` (``_SAMPLE_BASIS``), so one matrix product
-    gives them at ``_SAMPLE_POINTS`` for every duration at once. Sampled extremes never
-    exceed the true ones: a duration that fails here (by more than a 1e-9 rounding slack)
-    fails :func:`_to_rest_excess` too. A pass is only a candidate.
+
+def _ruckig_segments(traj):
+    """Return ``[(duration, coefficients)]`` of a one-dof, one-section ruckig trajectory.
+
+    ruckig's profile is an optional brake (up to two phases, ``profile.brake``) then seven
+    phases; each phase ``i`` has a duration ``t[i]``, a jerk ``j[i]`` and its start state
+    ``p[i], v[i], a[i]``, from which ruckig's own ``at_time`` integrates. Each phase becomes
+    the cubic ``p + v u + a/2 u^2 + j/6 u^3`` of :func:`_phase_segment`; phases of zero
+    duration are left out.
     """
-    n = len(_SAMPLE_POINTS)
-    squares = grid * grid
-    x = np.empty((len(grid), 3))
-    x[:, 0] = grid
-    x[:, 0] *= v0
-    x[:, 1] = squares
-    x[:, 1] *= a0
-    x[:, 2] = target - p0
-    y = x @ _SAMPLE_BASIS
-    peaks = np.abs(y[:, n:]).reshape(len(grid), 2, n).max(axis=2)
-    slack = 1.0 + 1e-9
-    ok = (peaks[:, 0] <= slack * max_rate * grid) & (peaks[:, 1] <= slack * max_accel * squares)
-    if lo > -math.inf or hi < math.inf:
-        tol = 1e-9 * max(1.0, abs(p0), abs(lo) if math.isfinite(lo) else 0.0,
-                         abs(hi) if math.isfinite(hi) else 0.0)
-        values = y[:, :n]
-        ok &= (values.min(axis=1) >= lo - tol - p0) & (values.max(axis=1) <= hi + tol - p0)
-    return ok
+    profile = traj.profiles[0][0]
+    brake = profile.brake
+    phases = []
+    if brake.duration > 0.0:
+        phases += zip(brake.t, brake.j, brake.p, brake.v, brake.a)
+    phases += zip(profile.t, profile.j, profile.p, profile.v, profile.a)
+    return [(t, _phase_segment(p, v, a, j)) for t, j, p, v, a in phases if t > 0.0]
 
 
-def _refine_boundary(excess, a, parts_a, b, parts_b):
-    """Return the feasible end of the bracket [a, b] shrunk to ``_BOUNDARY_RTOL`` of ``b``.
+def _schedule(t0, segments, hold):
+    """Return the :class:`PiecewiseQuintic` of consecutive ``(duration, coefficients)``.
 
-    ``excess(T)`` returns ``(e, parts)`` (:func:`_to_rest_excess`): the move is feasible
-    where ``e <= 0``; ``a`` is infeasible, ``b`` feasible, ``parts_a`` and ``parts_b`` their
-    parts. The search interpolates the part that is worst at ``a`` (a smooth function
-    through the boundary) with Illinois (modified regula falsi) steps; a step that would
-    move ``b`` by less than the tolerance probes ``b (1 - tol)`` instead, which ends the
-    search when it is infeasible, and a bisection step replaces a step the interpolation
-    cannot make or one after three that moved the same end. Usually six to ten evaluations
-    (bisection takes about 36). The returned duration is one where ``e`` was computed
-    <= 0.
+    Knots are ``t0`` plus the running sum of the durations; a segment too short to advance
+    the knot in floating point is left out (its neighbours meet to rounding).
     """
-    weight_a = weight_b = 1.0
-    side = 0
-    for _ in range(200):
-        width = b - a
-        tol = _BOUNDARY_RTOL * b
-        if width <= tol:
-            break
-        j = max(range(4), key=parts_a.__getitem__)
-        fa, fb = parts_a[j] * weight_a, parts_b[j] * weight_b
-        m = math.nan
-        if abs(side) < 3 and fa > 0.0 and math.isfinite(fa) and -math.inf < fb <= 0.0:
-            m = b - fb * width / (fb - fa)
-            if b - m < tol:
-                m = b - tol
-        if not a < m < b:
-            m = 0.5 * (a + b)
-            side = 0
-        e, parts = excess(m)
-        if e <= 0.0:
-            b, parts_b, weight_b = m, parts, 1.0
-            side = side + 1 if side > 0 else 1
-            if side >= 2:
-                weight_a *= 0.5
-        else:
-            a, parts_a, weight_a = m, parts, 1.0
-            side = side - 1 if side < 0 else -1
-            if side <= -2:
-                weight_b *= 0.5
-    return b
+    knots, coefficients = [t0], []
+    offset = 0.0
+    for duration, c in segments:
+        offset += duration
+        if t0 + offset > knots[-1]:
+            knots.append(t0 + offset)
+            coefficients.append(c)
+    return PiecewiseQuintic(knots=tuple(knots), coefficients=tuple(coefficients),
+                            hold=float(hold))
 
 
-def _smallest_feasible(p0, v0, a0, target, t_ref, max_rate, max_accel, lo, hi):
-    """Return the smallest grid-bracketed duration [s] of a feasible move to rest, or None.
+def schedule_from_ruckig(t0, traj, hold):
+    """Return ruckig's one-dof trajectory ``traj``, started at ``t0`` [s], as a schedule.
 
-    Feasible: :func:`_to_rest_excess` <= 0. Grid points below the necessary duration
-    ``max(|D| / max_rate, |v0| / max_accel)`` are skipped (the mean rate over the move is
-    D / T and the mean acceleration -v0 / T, so a shorter move breaks a limit); the next
-    ``_SCREEN_CHUNK`` points, then the rest, are screened (:func:`_sampled_feasible`), and
-    the candidates are checked exactly in increasing order. The first feasible grid point
-    is refined against the grid point before it (:func:`_refine_boundary`). The feasible
-    end is kept, so the returned duration satisfies the limits exactly as
-    :func:`_to_rest_excess` computes them.
+    The :class:`PiecewiseQuintic` has one cubic segment per phase (:func:`_ruckig_segments`)
+    and holds ``hold`` [rad] (the target) after ``t0 + traj.duration``; it equals
+    ``traj.at_time(t - t0)`` to rounding. Its ``value_range`` is exact; ruckig's own
+    ``position_extrema`` can be narrower than the motion (a constant-acceleration phase in
+    which the rate changes sign is not searched, pantor/ruckig#215), so they are not used.
     """
-    def excess(T):
-        return _to_rest_excess(p0, v0, a0, target, T, max_rate, max_accel, lo, hi)
-
-    grid = _duration_grid(t_ref)
-    necessary = max(abs(target - p0) / max_rate, abs(v0) / max_accel) * (1.0 - 1e-9)
-    start = max(int(np.searchsorted(grid, necessary)) - 1, 0)
-    for first, end in ((start, start + _SCREEN_CHUNK), (start + _SCREEN_CHUNK, len(grid))):
-        chunk = grid[first:end]
-        if not len(chunk):
-            break
-        for k in first + np.flatnonzero(_sampled_feasible(p0, v0, a0, target, chunk,
-                                                          max_rate, max_accel, lo, hi)):
-            b = float(grid[k])
-            eb, parts_b = excess(b)
-            if eb > 0.0:
-                continue
-            while k > 0:
-                a = float(grid[k - 1])
-                ea, parts_a = excess(a)
-                if ea > 0.0:
-                    return _refine_boundary(excess, a, parts_a, b, parts_b)
-                b, parts_b, k = a, parts_a, k - 1     # the screen's slack let one pass
-            return b
-    return None
+    return _schedule(float(t0), _ruckig_segments(traj), hold)
 
 
-def _brake(p0, v0, a0, max_rate, max_accel, t_ref):
-    """Return (coefficients, duration) of a segment that brings the hinge to rest.
+def _ruckig_move(p0, v0, a0, target, max_rate, max_accel, max_jerk):
+    """Return ruckig's time-optimal trajectory from (p0, v0, a0) to (target, 0, 0)."""
+    inp = InputParameter(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [p0], [v0], [a0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [target], [0.0], [0.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [max_rate], [max_accel], [max_jerk]
+    traj = Trajectory(1)
+    try:
+        result = Ruckig(1).calculate(inp, traj)
+    except RuckigError as exc:
+        result = exc
+    if result != Result.Working:
+        raise CommandError(
+            f'no move from {p0!r} rad at {v0!r} rad/s (accel {a0!r} rad/s^2) to {target!r} '
+            f'rad with max_rate {max_rate!r} rad/s, max_accel {max_accel!r} rad/s^2 and '
+            f'max_jerk {max_jerk!r} rad/s^3: ruckig says {str(result).strip()}')
+    return traj
 
-    The rate is the cubic Hermite from (v0, a0) to (0, 0), so the angle is the quartic that
-    ends at ``p1 = p0 + v0 T/2 + a0 T^2/12`` (the integral of that rate). The duration is the
-    smallest grid value that respects both limits, or, when none does (the initial state
-    itself violates them, or an acceleration towards a rate at its limit makes that
-    unavoidable), the smallest grid value whose worst ratio |rate|/max_rate,
-    |accel|/max_accel is within ``_BRAKE_RTOL`` of the smallest one. (The worst ratio is
-    often the initial state's own over a range of durations: the tolerance makes the
-    shortest of those the choice, not the one rounding favours.) The grid is evaluated at
-    once (:func:`_rest_rate_accel_many`).
+
+def _braking_phases(v0, a0, max_accel, max_jerk):
+    """Return ``[(duration, jerk)]`` of the time-optimal stop to zero rate and acceleration.
+
+    Closed form. Let ``s`` be the sign of ``v_z = v0 + a0 |a0| / (2 j)``, the rate at which
+    the acceleration would reach zero at full jerk ``j``; in the frame ``V = s v0``,
+    ``A = s a0`` the stop decelerates. An acceleration below ``-max_accel`` is first brought
+    to ``-max_accel`` (jerk +j, which leaves ``v_z`` unchanged). Then the jerk is -j until
+    the peak deceleration ``a_p``, held there while ``a_p = max_accel``, and +j back to zero:
+    the rate balance ``V + A^2 / (2 j) - a_p^2 / j - a_p t_hold = 0`` gives
+    ``a_p = sqrt(j V + A^2 / 2)`` without a hold (if that is <= max_accel), else
+    ``t_hold = (V + A^2 / (2 j) - max_accel^2 / j) / max_accel``. The phases are
+    ``(A + a_p) / j``, ``t_hold`` and ``a_p / j``.
     """
-    grid = _duration_grid(t_ref)
-    V, A = v0 * grid, a0 * grid * grid
-    rate, accel = _rest_rate_accel_many(V, A, V / 2.0 + A / 12.0)
-    ratio = np.maximum(rate / grid / max_rate, accel / (grid * grid) / max_accel)
-    bound = max(1.0, float(ratio.min()) * (1.0 + _BRAKE_RTOL))
-    T = float(grid[np.flatnonzero(ratio <= bound)[0]])
-    p1 = p0 + v0 * T / 2.0 + a0 * T * T / 12.0
-    return quintic_hermite(p0, v0, a0, p1, 0.0, 0.0, T), T
+    j = max_jerk
+    v_zero = v0 + a0 * abs(a0) / (2.0 * j)
+    if v_zero == 0.0:
+        return [(abs(a0) / j, -math.copysign(j, a0))] if a0 != 0.0 else []
+    s = math.copysign(1.0, v_zero)
+    V, A = s * v0, s * a0
+    phases = []
+    if A < -max_accel:
+        t = (-max_accel - A) / j
+        phases.append((t, s * j))
+        V, A = V + A * t + 0.5 * j * t * t, -max_accel
+    peak = math.sqrt(max(j * V + 0.5 * A * A, 0.0))
+    hold = 0.0
+    if peak > max_accel:
+        peak = max_accel
+        hold = max((V + A * A / (2.0 * j) - max_accel * max_accel / j) / max_accel, 0.0)
+    phases += [((A + peak) / j, -s * j), (hold, 0.0), (peak / j, s * j)]
+    return [(t, jerk) for t, jerk in phases if t > 0.0]
 
 
-def plan_move(t0, theta0, rate0, accel0, target, max_rate, max_accel, limits=None):
+def _braking_segments(p0, v0, a0, max_accel, max_jerk):
+    """Return ``([(duration, coefficients)], end angle)`` of :func:`_braking_phases`' stop."""
+    segments = []
+    p, v, a = p0, v0, a0
+    for t, j in _braking_phases(v0, a0, max_accel, max_jerk):
+        segments.append((t, _phase_segment(p, v, a, j)))
+        p, v, a = (p + t * (v + t * (0.5 * a + t * j / 6.0)), v + t * (a + 0.5 * t * j),
+                   a + t * j)
+    return segments, p
+
+
+def _phase_turns(p, v, a, j, t):
+    """Return the angles at the zeros of the rate ``v + a u + j u^2 / 2`` for 0 < u <= t."""
+    if j == 0.0:
+        roots = [-v / a] if a != 0.0 else []
+    else:
+        disc = a * a - 2.0 * j * v
+        roots = [(-a + sign * math.sqrt(disc)) / j for sign in (-1.0, 1.0)] if (
+            disc >= 0.0) else []
+    return [p + u * (v + u * (0.5 * a + u * j / 6.0)) for u in roots if 0.0 < u <= t]
+
+
+def _highest_unavoidable(p0, v0, a0, max_accel, max_jerk):
+    """Return the highest angle [rad] that every motion from (p0, v0, a0) reaches.
+
+    The hardest deceleration (the jerk at its limit towards ``-max_accel``, then that
+    acceleration held) has, at every time, the smallest acceleration any allowed motion can
+    have, hence the smallest rate and angle; its angle rises until its rate turns negative
+    and falls for ever after. Its highest angle, at ``p0`` or at a zero of its rate (phase 1:
+    a quadratic; phase 2: ``p1 + v1^2 / (2 max_accel)``), is reached by every motion.
+    """
+    j = -math.copysign(max_jerk, a0 + max_accel)
+    t1 = abs(a0 + max_accel) / max_jerk
+    values = [p0] + _phase_turns(p0, v0, a0, j, t1)
+    v1 = v0 + t1 * (a0 + 0.5 * t1 * j)
+    if v1 > 0.0:
+        p1 = p0 + t1 * (v0 + t1 * (0.5 * a0 + t1 * j / 6.0))
+        values.append(p1 + v1 * v1 / (2.0 * max_accel))
+    return max(values)
+
+
+def braking_range(p0, v0, a0, max_accel, max_jerk):
+    """Return the (min, max) angle [rad] that every motion from the hinge's state reaches.
+
+    From angle ``p0`` [rad], rate ``v0`` [rad/s] and acceleration ``a0`` [rad/s^2], with
+    ``max_accel`` [rad/s^2] and ``max_jerk`` [rad/s^3]: the turning points of braking as
+    hard as the limits allow, in each direction (:func:`_highest_unavoidable`, closed
+    form). Moving at ``v0 > 0`` from zero acceleration, the upper end is
+    ``p0 + (2/3) v0 sqrt(2 v0 / j)`` when ``v0 <= max_accel**2 / (2 j)`` (the turn inside
+    the jerk phase), else ``p0 + v0 a / j - a^3 / (6 j^2) + (v0 - a^2 / (2 j))^2 / (2 a)``
+    (``a = max_accel``, ``j = max_jerk``). No move from that state stays inside a range
+    that this one leaves.
+    """
+    return (-_highest_unavoidable(-p0, -v0, -a0, max_accel, max_jerk),
+            _highest_unavoidable(p0, v0, a0, max_accel, max_jerk))
+
+
+def plan_move(t0, theta0, rate0, accel0, target, max_rate, max_accel, limits=None,
+              max_jerk=None):
     """Plan a smooth move from the hinge state at ``t0`` to ``target`` at rest.
 
     ``t0`` [s]; ``theta0`` [rad], ``rate0`` [rad/s], ``accel0`` [rad/s^2]: the current state
     (from the current schedule at ``t0``, so replanning mid-move is smooth); ``target`` [rad];
-    ``max_rate`` [rad/s] > 0, ``max_accel`` [rad/s^2] > 0; ``limits``: the hinge's (lo, hi)
-    [rad] or None. Returns a :class:`PiecewiseQuintic` whose value, rate and acceleration
-    equal the given state at ``t0`` and ``(target, 0, 0)`` at its end and after.
+    ``max_rate`` [rad/s] > 0, ``max_accel`` [rad/s^2] > 0, ``max_jerk`` [rad/s^3] > 0 (None:
+    :func:`default_max_jerk` of ``max_rate`` and ``max_accel``); ``limits``: the hinge's
+    (lo, hi) [rad] or None. Returns a :class:`PiecewiseQuintic` whose value, rate and
+    acceleration equal the given state at ``t0`` and ``(target, 0, 0)`` at its end and
+    after.
 
-    Plan (in this order, the first that works):
-
-    1. From rest (``rate0 == accel0 == 0``): the rest-to-rest quintic of the shortest
-       duration allowed by both limits (closed form, :func:`_rest_to_rest_duration`).
-    2. One quintic Hermite segment, with the smallest duration (the first feasible point of
-       a grid over six decades around a characteristic time, then the boundary before it to
-       1e-12 relative: :func:`_smallest_feasible`) for which |rate| <= max_rate,
-       |accel| <= max_accel and the angle stays inside ``limits``. It may overshoot the
-       target (when arriving fast); that is allowed inside the hinge limits.
-    3. A brake segment to rest (:func:`_brake`), then the shortest rest-to-rest quintic to
-       the target. This is the fallback when no single quintic respects the limits, e.g.
-       when the initial state already violates them: the brake then exceeds them as little
-       as its profile allows, and the rest of the move respects them.
+    The move is ruckig's time-optimal one within the three limits (a state beyond them is
+    first brought inside by ruckig's brake), one cubic segment per constant-jerk phase
+    (:func:`schedule_from_ruckig`). It may overshoot the target (when arriving fast) inside
+    the hinge limits, which are checked with the schedule's exact ``value_range`` (not
+    ruckig's ``position_extrema``: ruckig 0.19 misses the turn of a constant-acceleration
+    phase, upstream issue pantor/ruckig#215). If it leaves them, and braking alone stays
+    inside
+    (:func:`braking_range`), the plan is that stop followed by ruckig's move from rest.
 
     Raises CommandError for non-finite input, non-positive limits, a target outside
-    ``limits``, or when even the brake would leave ``limits``.
+    ``limits``, or a state from which braking alone leaves ``limits`` (naming the range
+    braking reaches).
     """
     t0 = _check_number(t0, 't0')
     p0, v0, a0 = (_check_number(x, n) for n, x in
@@ -590,47 +469,35 @@ def plan_move(t0, theta0, rate0, accel0, target, max_rate, max_accel, limits=Non
     if max_rate <= 0.0 or max_accel <= 0.0:
         raise CommandError(f'max_rate and max_accel must be > 0, got {max_rate!r} and '
                            f'{max_accel!r}')
+    max_jerk = _check_jerk(default_max_jerk(max_rate, max_accel) if max_jerk is None
+                           else max_jerk)
     lo, hi = _check_limits(limits)
     if not lo <= target <= hi:
         raise CommandError(f'target {target!r} rad is outside the hinge limits [{lo}, {hi}]')
-    travel = target - p0
+    if v0 == 0.0 and a0 == 0.0 and target == p0:
+        return PiecewiseQuintic(knots=(t0,), coefficients=(), hold=target)
 
-    if v0 == 0.0 and a0 == 0.0:
-        if travel == 0.0:
-            return PiecewiseQuintic(knots=(t0,), coefficients=(), hold=target)
-        if not lo <= p0 <= hi:
-            raise CommandError(f'the current angle {p0!r} rad is outside the hinge limits '
-                               f'[{lo}, {hi}]; a move from it would leave them')
-        T = _rest_to_rest_duration(travel, max_rate, max_accel)
-        c = quintic_hermite(p0, 0.0, 0.0, target, 0.0, 0.0, T)
-        return PiecewiseQuintic(knots=(t0, t0 + T), coefficients=(c,), hold=target)
-
-    # Characteristic time of the search: travel, stopping and rate-reaching times.
-    t_ref = max(abs(travel) / max_rate, math.sqrt(abs(travel) / max_accel),
-                abs(v0) / max_accel, max_rate / max_accel)
-    T = _smallest_feasible(p0, v0, a0, target, t_ref, max_rate, max_accel, lo, hi)
-    if T is not None:
-        c = quintic_hermite(p0, v0, a0, target, 0.0, 0.0, T)
-        return PiecewiseQuintic(knots=(t0, t0 + T), coefficients=(c,), hold=target)
-
-    c_brake, T_brake = _brake(p0, v0, a0, max_rate, max_accel, t_ref)
-    p_rest = _poly_state(c_brake, T_brake)[0]
-    dmin, dmax, _, _ = _rest_extremes(v0 * T_brake, a0 * T_brake * T_brake,
-                                      v0 * T_brake / 2.0 + a0 * T_brake * T_brake / 12.0)
-    vmin, vmax = p0 + dmin, p0 + dmax
+    move = schedule_from_ruckig(t0, _ruckig_move(p0, v0, a0, target, max_rate, max_accel,
+                                                 max_jerk), target)
+    if _inside(*move.value_range(t0, move.end_time), lo, hi):
+        return move
+    vmin, vmax = braking_range(p0, v0, a0, max_accel, max_jerk)
     if not _inside(vmin, vmax, lo, hi):
         raise CommandError(
             f'the hinge at {p0!r} rad moving at {v0!r} rad/s (accel {a0!r} rad/s^2) cannot '
-            f'reach {target!r} rad inside the hinge limits [{lo}, {hi}] with max_rate '
-            f'{max_rate!r} rad/s and max_accel {max_accel!r} rad/s^2: braking alone reaches '
-            f'[{vmin!r}, {vmax!r}]')
-    knots = [t0, t0 + T_brake]
-    coefficients = [c_brake]
-    if target != p_rest:
-        T = _rest_to_rest_duration(target - p_rest, max_rate, max_accel)
-        coefficients.append(quintic_hermite(p_rest, 0.0, 0.0, target, 0.0, 0.0, T))
-        knots.append(knots[-1] + T)
-    return PiecewiseQuintic(knots=tuple(knots), coefficients=tuple(coefficients), hold=target)
+            f'reach {target!r} rad inside the hinge limits [{lo}, {hi}] with max_accel '
+            f'{max_accel!r} rad/s^2 and max_jerk {max_jerk!r} rad/s^3: braking alone reaches '
+            f'[{vmin!r}, {vmax!r}] rad')
+    segments, p_rest = _braking_segments(p0, v0, a0, max_accel, max_jerk)
+    if p_rest != target:
+        segments += _ruckig_segments(_ruckig_move(p_rest, 0.0, 0.0, target, max_rate,
+                                                  max_accel, max_jerk))
+    schedule = _schedule(t0, segments, target)
+    low, high = schedule.value_range(t0, schedule.end_time)
+    if not _inside(low, high, lo, hi):
+        raise CommandError(f'the move to {target!r} rad passes through [{low!r}, {high!r}] '
+                           f'rad, outside the hinge limits [{lo}, {hi}]')
+    return schedule
 
 
 def _clamped_spline_slopes(t, p, v_start, v_end):
@@ -656,15 +523,51 @@ def _hermite_cubic_accels(t, p, v):
     return 0.5 * (left + right)
 
 
+def _derivative_peaks(coefficients, h, order):
+    """Return each segment's exact max |d^order value / du^order| on [0, h], shape (n,).
+
+    ``coefficients``: shape (n, 6), power basis in ``u`` [s]; ``h``: shape (n,) [s]. The
+    derivative is again a polynomial of degree <= 5 (padded with zeros), whose extremes
+    :func:`_window_ranges` finds from the roots of its own derivative.
+    """
+    d = coefficients
+    for _ in range(order):
+        d = d[:, 1:] * np.arange(1.0, d.shape[1])
+    d = np.concatenate([d, np.zeros((len(d), 6 - d.shape[1]))], axis=1)
+    zeros = np.zeros(len(h))
+    low, high = _window_ranges(d, h, zeros, zeros + 1.0)
+    return np.maximum(-low, high)
+
+
+def _check_segment_limit(peaks, limit, times, what, unit, name):
+    """Raise CommandError naming the first segment whose ``peaks`` exceed ``limit``.
+
+    Segment k runs from the start (k = 0) or ``times[k - 1]`` to ``times[k]`` [s], relative
+    to the start; ``what``, ``unit`` and ``name`` word the message (the quantity, its unit,
+    the limit's parameter name).
+    """
+    over = np.flatnonzero(peaks > limit * (1.0 + _LIMIT_RTOL))
+    if len(over):
+        k = int(over[0])
+        start = f'points[{k - 1}] at {float(times[k - 1])!r} s' if k else 'the current state'
+        raise CommandError(
+            f'hinge_trajectory: segment {k} (to points[{k}] at {float(times[k])!r} s, from '
+            f'{start}) reaches a peak {what} of {float(peaks[k])!r} {unit}, more than the limit '
+            f'({name} {limit!r} {unit}); {len(over)} of {len(peaks)} segments exceed it: '
+            f'slow the trajectory down')
+
+
 def plan_trajectory(t0, theta0, rate0, accel0, times, positions, velocities=None,
-                    limits=None):
+                    limits=None, max_rate=None, max_accel=None):
     """Plan a C2 schedule through timed points, from the state at ``t0`` to rest at the end.
 
     ``t0`` [s] and ``theta0, rate0, accel0`` [rad, rad/s, rad/s^2]: the current state.
     ``times``: shape (m,), [s] relative to ``t0``, strictly increasing, > 0, at most
     :data:`MAX_TRAJECTORY_POINTS`. ``positions``: shape (m,), [rad]. ``velocities``: shape
     (m,) [rad/s] or None/empty; the last one must be 0 (the trajectory ends at rest).
-    ``limits``: the hinge's (lo, hi) [rad] or None.
+    ``limits``: the hinge's (lo, hi) [rad] or None. ``max_rate`` [rad/s] and ``max_accel``
+    [rad/s^2]: limits of |rate| and |acceleration| anywhere on the schedule, or None for
+    none (the node passes ``default_max_rate`` and ``max_accel``).
 
     Piecewise quintic Hermite through the knots ``t0, t0 + times``: each segment matches
     (p, v, a) at both of its ends, so the schedule is C2 by construction. The knot states:
@@ -677,9 +580,11 @@ def plan_trajectory(t0, theta0, rate0, accel0, times, positions, velocities=None
       cubic spline), so interior segments are exactly the spline's cubics; only the first
       and last segments differ, to meet ``accel0`` and the zero end acceleration.
 
-    Every step is O(m) and vectorised. The timing is the caller's: rate and acceleration
-    limits are not enforced. Raises CommandError for bad input or when the interpolant
-    leaves ``limits`` between points.
+    Every step is O(m) and vectorised. The timing is the caller's; the rate and
+    acceleration limits are checked exactly (each segment's derivative extremes:
+    :func:`_derivative_peaks`). Raises CommandError for bad input, when the interpolant
+    leaves ``limits`` between points, or when it exceeds ``max_rate`` or ``max_accel``
+    (naming the first such segment, the value reached and the limit).
     """
     t0 = _check_number(t0, 't0')
     p0, v0, a0 = (_check_number(x, n) for n, x in
@@ -723,6 +628,13 @@ def plan_trajectory(t0, theta0, rate0, accel0, times, positions, velocities=None
     # Local times are differences of absolute knots, so consecutive segments meet exactly.
     coefficients = _quintic_hermite_many(knot_p[:-1], knot_v[:-1], knot_a[:-1], knot_p[1:],
                                          knot_v[1:], knot_a[1:], np.diff(knot_t))
+    h = np.diff(knot_t)
+    for order, limit, what, unit, name in ((1, max_rate, 'rate', 'rad/s', 'default_max_rate'),
+                                           (2, max_accel, 'acceleration', 'rad/s^2',
+                                            'max_accel')):
+        if limit is not None:
+            _check_segment_limit(_derivative_peaks(coefficients, h, order), limit, times,
+                                 what, unit, name)
     schedule = PiecewiseQuintic(knots=tuple(knot_t.tolist()),
                                 coefficients=tuple(map(tuple, coefficients.tolist())),
                                 hold=float(knot_p[-1]), kind='trajectory')
@@ -917,14 +829,18 @@ class HingeCommander:
 
     ``hinge_names``: shape (n,), in hinge order; ``limits``: n pairs (lo, hi) [rad];
     ``default_max_rate`` [rad/s] > 0: the rate limit of a target without one;
-    ``max_accel`` [rad/s^2] > 0: the acceleration limit of every move.
+    ``max_accel`` [rad/s^2] > 0: the acceleration limit of every move; ``max_jerk``
+    [rad/s^3] > 0: the jerk limit of every move, None for :func:`default_max_jerk` of
+    ``default_max_rate`` and ``max_accel`` (``max_accel**2 / default_max_rate``: the
+    acceleration ramps in the time the rate takes to reach its limit). Trajectories are
+    refused when they exceed ``default_max_rate`` or ``max_accel`` anywhere.
 
     Attributes ``plan_seconds`` and ``plan_cpu_seconds``: the wall and thread CPU time [s] of
     each :meth:`plan` call (the last :data:`PLAN_TIMES_KEPT`), what bench/bench_flood.py
     reports as the planning time.
     """
 
-    def __init__(self, hinge_names, limits, default_max_rate, max_accel):
+    def __init__(self, hinge_names, limits, default_max_rate, max_accel, max_jerk=None):
         self.hinge_names = tuple(str(n) for n in hinge_names)
         if len(set(self.hinge_names)) != len(self.hinge_names):
             raise CommandError(f'hinge names must be unique, got {list(self.hinge_names)}')
@@ -937,6 +853,13 @@ class HingeCommander:
         if self.default_max_rate <= 0.0 or self.max_accel <= 0.0:
             raise CommandError(f'default_max_rate and max_accel must be > 0, got '
                                f'{self.default_max_rate!r} and {self.max_accel!r}')
+        if max_jerk is None:
+            max_jerk = default_max_jerk(self.default_max_rate, self.max_accel)
+            if not 0.0 < max_jerk < math.inf:
+                raise CommandError(f'the default max_jerk = max_accel**2 / default_max_rate '
+                                   f'= {max_jerk!r} rad/s^3 must be finite and > 0; give '
+                                   f'max_jerk or less extreme limits')
+        self.max_jerk = _check_jerk(max_jerk)
         self.plan_seconds = deque(maxlen=PLAN_TIMES_KEPT)
         self.plan_cpu_seconds = deque(maxlen=PLAN_TIMES_KEPT)
 
@@ -991,10 +914,12 @@ class HingeCommander:
                 state = schedules[i].evaluate(t)
                 if spec[0] == 'move':
                     new[i] = plan_move(t, *state, spec[1], spec[2], self.max_accel,
-                                       limits=self.limits[i])
+                                       limits=self.limits[i], max_jerk=self.max_jerk)
                 else:
                     new[i] = plan_trajectory(t, *state, spec[1], spec[2], spec[3],
-                                             limits=self.limits[i])
+                                             limits=self.limits[i],
+                                             max_rate=self.default_max_rate,
+                                             max_accel=self.max_accel)
             return new
         finally:
             self.plan_seconds.append(time.perf_counter() - start)
