@@ -4,7 +4,7 @@ Huge trajectories, raising callbacks, a 1 kHz flood, and what is counted.
 Launch-free: a private ``rclpy.Context`` on a domain of this module's own, the node in a
 namespace of its own (``NS``) so that no other test's node is heard, and the executor pumped
 to a condition with a generous deadline. Nothing asserts wall-clock time: the planning cost
-is asserted by what it does (candidate evaluations per move, memory of a long trajectory);
+is asserted by what it does (ruckig calculations per move, memory of a long trajectory);
 its timings are in bench/bench_flood.py.
 
 Tolerances: knot values of a planned trajectory 1e-9 rad and its interior segments against
@@ -193,10 +193,15 @@ def test_100k_point_trajectory_rejected_and_the_node_steps_on(ros):
 
 
 def test_5000_point_trajectory_is_planned_and_followed(ros):
-    """Knots reached, interior segments equal scipy's clamped cubic spline, angle follows."""
+    """Knots reached, interior segments equal scipy's clamped cubic spline, angle follows.
+
+    The rate and acceleration limits are raised to what this trajectory needs (its points
+    are 0.1 s apart, the first one 0.1 s after the current angle): one the limits forbid
+    is refused (test_planner_ruckig.py).
+    """
     from trajectory_msgs.msg import JointTrajectory
 
-    node = _sim_node(ros)
+    node = _sim_node(ros, default_max_rate=10.0, max_accel=1000.0)
     pub = _publisher(ros, JointTrajectory, 'hinge_trajectory')
     m = 5000
     times = 0.1 * np.arange(1, m + 1)
@@ -434,32 +439,25 @@ def test_rejections_are_logged_at_a_limited_rate():
 # Planning cost, by what the planner does (timings: bench/bench_flood.py)
 # ----------------------------------------------------------------------------------------------
 
-def test_a_move_evaluates_few_candidate_durations(monkeypatch):
-    """At most 2 grid screens and 20 exact checks per move (the old search made ~190)."""
-    calls = {'exact': 0, 'screen': 0}
-    exact, screen = commands._to_rest_excess, commands._sampled_feasible
+def test_a_move_is_one_ruckig_calculation(monkeypatch):
+    """Each replanned move costs one ruckig calculation (plus the stop when it falls back)."""
+    calls = []
 
-    def count_exact(*args):
-        calls['exact'] += 1
-        return exact(*args)
+    class CountingRuckig(commands.Ruckig):
+        def calculate(self, *args):
+            calls.append(1)
+            return super().calculate(*args)
 
-    def count_screen(*args):
-        calls['screen'] += 1
-        return screen(*args)
-
-    monkeypatch.setattr(commands, '_to_rest_excess', count_exact)
-    monkeypatch.setattr(commands, '_sampled_feasible', count_screen)
+    monkeypatch.setattr(commands, 'Ruckig', CountingRuckig)
     first = commands.plan_move(0.0, 0.0, 0.0, 0.0, 1.0, 0.05, 0.01)
     rng = np.random.default_rng(5)
-    worst = {'exact': 0, 'screen': 0}
     for _ in range(200):
         t = rng.uniform(1.0, first.end_time - 1.0)
-        calls.update(exact=0, screen=0)
+        calls.clear()
         plan = commands.plan_move(t, *first.evaluate(t), rng.uniform(-2.0, 2.0), 0.05, 0.01,
                                   limits=(-6.3, 6.3))
         assert plan.evaluate(plan.end_time)[1:] == (0.0, 0.0)
-        worst = {k: max(worst[k], calls[k]) for k in calls}
-    assert worst['screen'] <= 2 and worst['exact'] <= 20, worst
+        assert len(calls) == 1
 
 
 def test_trajectory_memory_grows_linearly_with_its_points():
