@@ -25,6 +25,7 @@
       recompute_angle: 0.05           # rad of hinge motion before the modes are recomputed
     default_max_rate: 0.05            # rad/s, rate limit of a hinge target without one
     max_accel: 0.01                   # rad/s^2, acceleration limit of hinge moves
+    max_jerk: 0.0                     # rad/s^3, jerk limit of moves; 0 = max_accel^2/max_rate
     diagnostics_period: 1.0           # wall s between diagnostic statuses; 0.0 = every sample
     wrench_timeout: 0.0               # sim s a ~/hub/wrench is held; 0.0 = until the next one
     wrench_lockstep: false            # wait for a ~/hub/wrench answering each sample

@@ -269,3 +269,24 @@ def test_move_is_ruckigs_time_optimal_motion(state, target):
     for u in np.linspace(0.0, traj.duration, 101):
         p, v, a = traj.at_time(float(u))
         _assert_close(schedule.evaluate(10.0 + u), (p[0], v[0], a[0]))
+
+
+@pytest.mark.parametrize('max_jerk, expected', [(0.0, NODE_JERK), (0.05, 0.05)])
+def test_node_max_jerk_parameter_sets_the_commanders_jerk(max_jerk, expected):
+    """The node's ``max_jerk`` (0 = the default ``max_accel**2 / default_max_rate``).
+
+    The planned move from rest at 0 to 0.1 rad is ruckig's with that jerk (1e-12, as above);
+    a higher jerk gives a shorter move.
+    """
+    from types import SimpleNamespace
+
+    from flex_deploy_sim.ros.node_commands import make_commander
+    model = SimpleNamespace(hinge_names=['h'], hinges=[SimpleNamespace(limits=LIMITS)])
+    commander = make_commander(model, NODE_RATE, NODE_ACCEL, max_jerk)
+    assert commander.max_jerk == expected
+    schedule = commander.apply_targets(0.0, (Hold(0.0),), 'targets', (['h'], [0.1], []))[0]
+    traj = _ruckig((0.0, 0.0, 0.0), 0.1, NODE_RATE, NODE_ACCEL, expected)
+    assert schedule.end_time == pytest.approx(traj.duration, rel=1e-12)
+    for u in np.linspace(0.0, traj.duration, 21):
+        p, v, a = traj.at_time(float(u))
+        _assert_close(schedule.evaluate(u), (p[0], v[0], a[0]))

@@ -150,9 +150,10 @@ def _window_ranges(coefficients, h, s_lo, s_hi):
     durations [s]; ``s_lo``, ``s_hi``: shape (n,), windows in normalised time ``s = u / h``
     inside [0, 1]. In ``s`` the derivative is a quartic; coefficients below ``_ROOT_TRIM``
     of its largest are dropped, and the roots of each degree group are the eigenvalues of
-    the stacked companion matrices. Every root's real part, clipped into its window, is a
-    candidate: a point of the window can only give a value the segment takes, so complex or
-    outside roots are harmless and a true extremum is never missed.
+    the stacked companion matrices (in closed form for degrees 1 and 2: the spline's
+    cubics). Every root's real part, clipped into its window, is a candidate: a point of the
+    window can only give a value the segment takes, so complex or outside roots are harmless
+    and a true extremum is never missed.
     """
     n = len(h)
     powers = h[:, None] ** np.arange(6)
@@ -170,6 +171,13 @@ def _window_ranges(coefficients, h, s_lo, s_hi):
         if rows.size == 0:
             continue
         monic = dn[rows, :deg] / dn[rows, deg][:, None]
+        if deg <= 2:        # closed form: the real parts of the roots, as eigvals gives them
+            half = 0.5 * monic[:, -1]
+            spread = np.sqrt(np.maximum(half * half - monic[:, 0], 0.0)) if deg == 2 else 0.0
+            roots[rows, 0] = -half - spread if deg == 2 else -monic[:, 0]
+            if deg == 2:
+                roots[rows, 1] = -half + spread
+            continue
         companion = np.zeros((rows.size, deg, deg))
         companion[:, 0, :] = -monic[:, ::-1]
         if deg > 1:
@@ -400,6 +408,20 @@ def _phase_turns(p, v, a, j, t):
     return [p + u * (v + u * (0.5 * a + u * j / 6.0)) for u in roots if 0.0 < u <= t]
 
 
+def _cubic_segments_range(segments, p_end):
+    """Return the exact (min, max) angle [rad] of consecutive constant-jerk segments.
+
+    ``segments``: ``[(duration, coefficients)]`` of :func:`_phase_segment`; ``p_end``: the
+    end angle. The candidates are every segment's start, ``p_end`` and the zeros of each
+    segment's rate (:func:`_phase_turns`): plain floats, a few microseconds for a move.
+    """
+    values = [p_end]
+    for t, (p, v, half_a, sixth_j, _, _) in segments:
+        values.append(p)
+        values += _phase_turns(p, v, 2.0 * half_a, 6.0 * sixth_j, t)
+    return min(values), max(values)
+
+
 def _highest_unavoidable(p0, v0, a0, max_accel, max_jerk):
     """Return the highest angle [rad] that every motion from (p0, v0, a0) reaches.
 
@@ -477,10 +499,10 @@ def plan_move(t0, theta0, rate0, accel0, target, max_rate, max_accel, limits=Non
     if v0 == 0.0 and a0 == 0.0 and target == p0:
         return PiecewiseQuintic(knots=(t0,), coefficients=(), hold=target)
 
-    move = schedule_from_ruckig(t0, _ruckig_move(p0, v0, a0, target, max_rate, max_accel,
-                                                 max_jerk), target)
-    if _inside(*move.value_range(t0, move.end_time), lo, hi):
-        return move
+    segments = _ruckig_segments(_ruckig_move(p0, v0, a0, target, max_rate, max_accel,
+                                             max_jerk))
+    if _inside(*_cubic_segments_range(segments, target), lo, hi):
+        return _schedule(t0, segments, target)
     vmin, vmax = braking_range(p0, v0, a0, max_accel, max_jerk)
     if not _inside(vmin, vmax, lo, hi):
         raise CommandError(
@@ -492,12 +514,11 @@ def plan_move(t0, theta0, rate0, accel0, target, max_rate, max_accel, limits=Non
     if p_rest != target:
         segments += _ruckig_segments(_ruckig_move(p_rest, 0.0, 0.0, target, max_rate,
                                                   max_accel, max_jerk))
-    schedule = _schedule(t0, segments, target)
-    low, high = schedule.value_range(t0, schedule.end_time)
+    low, high = _cubic_segments_range(segments, target)
     if not _inside(low, high, lo, hi):
         raise CommandError(f'the move to {target!r} rad passes through [{low!r}, {high!r}] '
                            f'rad, outside the hinge limits [{lo}, {hi}]')
-    return schedule
+    return _schedule(t0, segments, target)
 
 
 def _clamped_spline_slopes(t, p, v_start, v_end):

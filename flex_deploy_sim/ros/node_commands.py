@@ -133,14 +133,16 @@ def trajectory_point_count(data):
         return None
 
 
-def make_commander(model, max_rate, max_accel):
+def make_commander(model, max_rate, max_accel, max_jerk=0.0):
     """Return the ``HingeCommander`` of ``model``'s hinges with these limits.
 
     ``max_rate`` [rad/s]: the rate limit of a target given without one; ``max_accel``
-    [rad/s^2]: the acceleration limit of every move. Raises CommandError for bad limits.
+    [rad/s^2]: the acceleration limit of every move; ``max_jerk`` [rad/s^3]: the jerk limit
+    of every move, 0 for ``max_accel**2 / max_rate`` (the node parameter's default).
+    Raises CommandError for bad limits.
     """
     return HingeCommander(model.hinge_names, [h.limits for h in model.hinges],
-                          max_rate, max_accel)
+                          max_rate, max_accel, max_jerk if max_jerk > 0.0 else None)
 
 
 def hold_current_angles(sim):

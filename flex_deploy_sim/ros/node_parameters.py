@@ -38,6 +38,8 @@ PARAMETER_HELP = """parameters (set with --ros-args -p NAME:=VALUE or --params-f
   modal.recompute_angle  hinge motion [rad] after which the modes are recomputed [0.05]
   default_max_rate       rate limit [rad/s] of a hinge target without one [0.05]
   max_accel              acceleration limit [rad/s^2] of hinge moves [0.01]
+  max_jerk               jerk limit [rad/s^3] of hinge moves; 0 = max_accel**2 /
+                         default_max_rate [0.0]
   diagnostics_period     wall s between diagnostic statuses; 0 = every sample [1.0]
   wrench_timeout         sim s a ~/hub/wrench is held before it drops to zero; 0 = never [0.0]
   wrench_lockstep        wait for a ~/hub/wrench answering each sample [false]
@@ -121,6 +123,10 @@ PARAMETERS = (
     ParameterSpec('max_accel', 0.01, 'double',
                   'acceleration limit [rad/s^2] of every planned hinge move', 0.0, INF,
                   strict_low=True),
+    ParameterSpec('max_jerk', 0.0, 'double',
+                  'jerk limit [rad/s^3] of every planned hinge move; 0 = max_accel**2 / '
+                  'default_max_rate (full acceleration is reached in the time the '
+                  'acceleration limit takes to reach default_max_rate)', 0.0, INF),
     ParameterSpec('diagnostics_period', 1.0, 'double',
                   'wall seconds between diagnostic statuses published with the samples (a '
                   'status also goes out at once when its level changes, and on events); 0 = '

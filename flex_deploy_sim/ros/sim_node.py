@@ -129,7 +129,8 @@ class SimNode(Node):
             # in a callback (ScenarioError, ends in 'cannot start').
             check_modes_memory(self.sim.model)
         node_parameters.publish_steps(cfg['publish_period'], self.sim.dt)
-        commander = make_commander(self.sim.model, cfg['default_max_rate'], cfg['max_accel'])
+        commander = make_commander(self.sim.model, cfg['default_max_rate'], cfg['max_accel'],
+                                   cfg['max_jerk'])
         self._apply_auto_deploy()
         L0_N = self.sim.observe().angular_momentum_N.copy()
         self.replay = CommandReplay(load_replay(cfg['replay_commands'], self.sim,
@@ -393,11 +394,11 @@ class SimNode(Node):
     def _on_set_parameters(self, params):
         try:
             updates = node_parameters.checked_updates(params, self.sim.dt)
-            if 'default_max_rate' in updates or 'max_accel' in updates:
+            if {'default_max_rate', 'max_accel', 'max_jerk'} & set(updates):
                 commander = make_commander(
                     self.sim.model,
-                    updates.get('default_max_rate', self.cfg['default_max_rate']),
-                    updates.get('max_accel', self.cfg['max_accel']))
+                    *(updates.get(key, self.cfg[key])
+                      for key in ('default_max_rate', 'max_accel', 'max_jerk')))
             else:
                 commander = self.commands.commander
         except (NodeConfigError, CommandError) as exc:
