@@ -327,3 +327,30 @@ def test_publish_period_beyond_the_largest_time_is_a_range_error():
     with pytest.raises(NodeConfigError, match=r'publish_period must be in \[0\.5, 1e\+09\] s'):
         node_parameters.publish_steps(1e308, 0.5)
     assert node_parameters.publish_steps(node_parameters.MAX_SECONDS, 0.5) == 2 * 10 ** 9
+
+
+def test_two_nodes_of_one_name_both_warn_and_step_on(ros, capfd):
+    """A second ``sim_node`` in the graph: WARN naming the count and the name, both step on.
+
+    The graph is read at most every max(diagnostics_period, 0.5) s; the warning is logged
+    once and clears when the twin leaves.
+    """
+    from ros_harness import last_status
+    first = ros.sim_node(real_time_factor=5.0)
+    ros.spin_until(lambda: first.sim.t >= 1.0)
+    assert 'ROS graph' not in last_status(first)[1], last_status(first)
+    twin = ros.sim_node(real_time_factor=5.0)
+    warning = '2 nodes named /sim_node are in the ROS graph'
+
+    def warned(node):
+        return 'diagnostics' in node.outputs.last and warning in last_status(node)[1]
+
+    ros.spin_until(lambda: warned(first) and warned(twin))
+    assert last_status(first)[0] == last_status(twin)[0] == 'warn'
+    assert '__node:=NAME' in last_status(first)[1]
+    t_first, t_twin = first.sim.t, twin.sim.t
+    ros.spin_until(lambda: first.sim.t > t_first + 1.0 and twin.sim.t > t_twin + 1.0)
+    ros.destroy(twin)
+    ros.spin_until(lambda: 'ROS graph' not in last_status(first)[1])
+    assert capfd.readouterr().err.count(warning) == 2          # once from each node
+    assert first.failure is None

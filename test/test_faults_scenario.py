@@ -277,12 +277,16 @@ def test_degenerate_positive_floats_are_refused_with_their_range(key, value, fra
 # ----------------------------------------------------------------------------------------------
 
 def test_a_run_of_more_than_1e8_steps_is_refused_with_its_step_count(ran):
-    """A step of 1e-12 s (2e14 steps), a duration of 1e308 s: refused with count and limit."""
+    """A step of 1e-12 s (2e14 steps), a duration of 1e13 s: refused with count and limit."""
     ran['dt_1e-12']().assert_clean(1, CASE_FILE, 'duration / solver.dt = 200.0 s / 1e-12 s',
                                    '2e+14 steps', 'limit of 1e+08 steps',
                                    'set by override solver.dt')
-    message = _error(CASE, ['duration=1e308'])
-    for fragment in ('1e+308 s / 0.1 s', 'more than 1e308 steps', 'limit of 1e+08 steps',
+    message = _error(CASE, ['duration=1e13'])
+    for fragment in ('10000000000000.0 s / 0.1 s = 1e+14 steps', 'limit of 1e+08 steps',
+                     'set by override duration'):
+        assert fragment in message, message
+    message = _error(CASE, ['duration=1e308'])       # past the range of duration itself
+    for fragment in ('duration must be in [1e-12, 1e+14] s', 'got 1e+308',
                      'set by override duration'):
         assert fragment in message, message
     assert load_scenario(CASE, ['solver.dt=2e-6']).solver.dt == 2e-6      # 1e8 steps: allowed

@@ -304,8 +304,8 @@ def test_trajectory_header_stamp_sets_its_start(ros):
     nothing, and stamp 0 starts on receipt.
     """
     probe = ros.probe()
-    node = ros.sim_node(auto_deploy=False, duration=30.0, default_max_rate=0.2,
-                        max_accel=0.05)
+    node = ros.sim_node(auto_deploy=False, duration=30.0, default_max_rate=0.5,
+                        max_accel=2.0)            # the limits the trajectories keep
     ros.spin_until(lambda: probe.publishers['trajectory'].get_subscription_count() > 0)
     ros.spin_until(lambda: node.sim.t >= 3.0)
     probe.pause(ros, True)
@@ -584,9 +584,9 @@ def _resimulate(ros, node, first, second, duration):
     ros.spin_until(lambda: node.done)
     assert node.close()
     ros.destroy(node)
+    limits = {key: node.cfg[key] for key in ('default_max_rate', 'max_accel', 'max_jerk')}
     node = ros.sim_node(auto_deploy=False, duration=duration, record_path=str(second),
-                        default_max_rate=0.2, max_accel=0.05, replay_commands=str(first),
-                        real_time_factor=0.0)
+                        replay_commands=str(first), real_time_factor=0.0, **limits)
     ros.spin_until(lambda: node.done)
     assert node.close()
     live, resim = _hub_angles(first), _hub_angles(second)
@@ -602,7 +602,7 @@ def test_resimulation_reproduces_recorded_hub_angles(ros, tmp_path):
     first = tmp_path / 'live.mcap'
     probe = ros.probe()
     node = ros.sim_node(auto_deploy=False, duration=20.0, record_path=str(first),
-                        default_max_rate=0.2, max_accel=0.05)
+                        default_max_rate=0.3, max_accel=0.5)     # the trajectory's limits
     ros.spin_until(lambda: probe.publishers['targets'].get_subscription_count() > 0
                    and probe.publishers['trajectory'].get_subscription_count() > 0
                    and probe.publishers['array'].get_subscription_count() > 0)

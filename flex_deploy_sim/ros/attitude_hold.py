@@ -212,16 +212,18 @@ def main(argv=None):
     (before the simulator starts or after it ended).
     """
     import argparse
-    from rclpy.utilities import remove_ros_args
+
+    from flex_deploy_sim.ros.stop_signals import non_ros_args, StopSignals
     argv = sys.argv[1:] if argv is None else list(argv)
+    rest = non_ros_args(NODE_NAME, [NODE_NAME] + argv)
+    if rest is None:
+        return EXIT_ERROR
     epilog = 'parameters (--ros-args -p NAME:=VALUE):\n' + '\n'.join(
         f'  {name:16s} {text} [{default}]' for name, (default, text) in PARAMETERS.items())
     argparse.ArgumentParser(
         prog=NODE_NAME, description='PID attitude hold of the simulated hub: subscribes to '
         'the hub odometry, publishes the hub wrench (sim time).', epilog=epilog,
-        formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(
-            remove_ros_args([NODE_NAME] + argv)[1:])
-    from flex_deploy_sim.ros.stop_signals import StopSignals
+        formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(rest[1:])
     with StopSignals() as stop:
         return _spin(argv, stop)
 
@@ -229,11 +231,13 @@ def main(argv=None):
 def _spin(argv, stop):
     """Initialise rclpy, spin the node until ``stop`` is true; return the exit code."""
     import rclpy
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException
-    from rclpy.signals import SignalHandlerOptions
+
+    from flex_deploy_sim.ros.stop_signals import init_rclpy
     context = rclpy.Context()
-    rclpy.init(args=[NODE_NAME] + with_sim_time_default(argv), context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
+    if not init_rclpy(NODE_NAME, [NODE_NAME] + with_sim_time_default(argv), context):
+        return EXIT_ERROR
     node = None
     try:
         node = make_node(context)
@@ -243,8 +247,9 @@ def _spin(argv, stop):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (TypeError, ValueError) as exc:
-        print(f'attitude_hold: {exc}', file=sys.stderr)
+    except (TypeError, ValueError, InvalidParameterTypeException,
+            InvalidParameterValueException) as exc:
+        print(f'attitude_hold: cannot start: {exc}', file=sys.stderr)
         return EXIT_ERROR
     finally:
         if node is not None:

@@ -11,8 +11,9 @@ reports at the diagnostics rate and a monitor that joins late sees its state. ``
 chooses its level and message, the first that applies of: a failed step (ERROR), an
 unexpected exception in a callback whose last call raised (ERROR, ``callback_guard``), a
 failed recording (ERROR, naming the file and the OS's reason), a hub wrench dropped by its
-timeout or the recording's file removed from its path (WARN, ``recorder.FileWatch``), behind
-the requested real-time factor (WARN), paused, duration reached, running.
+timeout, the recording's file removed from its path (WARN, ``recorder.FileWatch``) or
+another node of the same name in the graph (WARN, ``NameWatch``), behind the requested
+real-time factor (WARN), paused, duration reached, running.
 ``NodeDiagnostics`` adds the key-values: the real-time factors and the state, the solver's
 (``outputs.solver_values``), the commands' counts (and every counter of the command intake's
 ``stats()``), the hub wrench held, the mode recomputations, the callback exceptions;
@@ -82,6 +83,43 @@ def command_stats(commands):
         return [('command stats', f'unavailable: {describe(exc)}')]
 
 
+class NameWatch:
+    """Notice another node with this node's name and namespace in the ROS graph.
+
+    ROS 2 lets two nodes take one name; their topics, services and parameters then mix
+    (two simulators answer one ``~/reset``, a monitor sees two streams on one topic).
+    ``check`` looks at the graph at most once per ``period`` wall seconds (discovery takes a
+    moment, so a twin started at the same time is found within a period or two) and returns
+    the warning while the twin is there; ``found`` is true at the check that found it, so
+    the caller logs it once.
+    """
+
+    def __init__(self):
+        self.warning = None
+        self.found = False
+        self._next = None
+
+    def check(self, node, now, period):
+        """Return the warning (or None) of ``node`` at wall time ``now`` [s]."""
+        self.found = False
+        graph = getattr(node, 'get_node_names_and_namespaces', None)
+        if not callable(graph) or (self._next is not None and now < self._next):
+            return self.warning
+        self._next = now + max(period, 0.5)
+        name, namespace = node.get_name(), node.get_namespace()
+        count = sum(1 for n, ns in graph() if n == name and ns == namespace)
+        if count <= 1:
+            self.warning = None
+            return None
+        full = namespace.rstrip('/') + '/' + name
+        warning = (f'{count} nodes named {full} are in the ROS graph: their topics, services '
+                   f'and parameters mix; start each simulator with its own name '
+                   f'(--ros-args -r __node:=NAME)')
+        self.found = self.warning is None
+        self.warning = warning
+        return warning
+
+
 class NodeDiagnostics:
     """Publish a ``SimNode``'s diagnostic status; log a stopped recording once.
 
@@ -98,6 +136,7 @@ class NodeDiagnostics:
         self.L0_N = L0_N
         self._recording_reported = False
         self.file_watch = FileWatch()    # the recording's file removed from its path: WARN
+        self.name_watch = NameWatch()    # another node of this name in the graph: WARN
         self._clock = clock
         self._last = None            # (wall s, level) of the last status published
         self.published = 0
@@ -127,9 +166,11 @@ class NodeDiagnostics:
         period = node.cfg.get('diagnostics_period', 0.0)
         ns = node.clock_ns() if ns is None else ns
         warnings = [f'hub wrench {wrench_text}' if wrench_warn else None,
-                    self.file_watch.check(outputs.recorder, ns, now, period)]
-        if self.file_watch.found:
-            node.get_logger().warning(self.file_watch.warning)
+                    self.file_watch.check(outputs.recorder, ns, now, period),
+                    self.name_watch.check(node, now, period)]
+        for watch in (self.file_watch, self.name_watch):
+            if watch.found:
+                node.get_logger().warning(watch.warning)
         level, message = run_state(node.failure_status, outputs.recording_error, node.behind,
                                    node.paused, node.done,
                                    guard.active if guard is not None else None,

@@ -39,8 +39,8 @@ PARAMETER_HELP = """parameters (set with --ros-args -p NAME:=VALUE or --params-f
   replay_commands        MCAP whose recorded commands are re-applied (read-only) ['']
   modal.n_modes          elastic modes published, 1..50 (read-only) [4]
   modal.recompute_angle  hinge motion [rad] after which the modes are recomputed [0.05]
-  default_max_rate       rate limit [rad/s] of a hinge target without one [0.05]
-  max_accel              acceleration limit [rad/s^2] of hinge moves [0.01]
+  default_max_rate       rate limit [rad/s] of a hinge target without one, 1e-6..1e3 [0.05]
+  max_accel              acceleration limit [rad/s^2] of hinge moves, 1e-6..1e6 [0.01]
   max_jerk               jerk limit [rad/s^3] of hinge moves; 0 = max_accel**2 /
                          default_max_rate [0.0]
   diagnostics_period     wall s between diagnostic statuses; 0 = every sample [1.0]
@@ -121,15 +121,13 @@ PARAMETERS = (
                   'hinge motion [rad] since the last modes after which they are recomputed',
                   0.0, INF, strict_low=True),
     ParameterSpec('default_max_rate', 0.05, 'double',
-                  'rate limit [rad/s] of a hinge target given without one', 0.0, INF,
-                  strict_low=True),
+                  'rate limit [rad/s] of a hinge target given without one', 1e-6, 1e3),
     ParameterSpec('max_accel', 0.01, 'double',
-                  'acceleration limit [rad/s^2] of every planned hinge move', 0.0, INF,
-                  strict_low=True),
+                  'acceleration limit [rad/s^2] of every planned hinge move', 1e-6, 1e6),
     ParameterSpec('max_jerk', 0.0, 'double',
                   'jerk limit [rad/s^3] of every planned hinge move; 0 = max_accel**2 / '
-                  'default_max_rate (full acceleration is reached in the time the '
-                  'acceleration limit takes to reach default_max_rate)', 0.0, INF),
+                  'default_max_rate (the acceleration ramps to max_accel in the time '
+                  'max_accel takes to reach default_max_rate)', 0.0, 1e12),
     ParameterSpec('diagnostics_period', 1.0, 'double',
                   'wall seconds between diagnostic statuses published with the samples (a '
                   'status also goes out at once when its level changes, and on events); 0 = '
@@ -237,6 +235,10 @@ def _declare_string_array(node, name, default, descriptor):
     given = node._parameter_overrides.get(name)
     value = list(default)
     if given is not None and given.value is not None:
+        if isinstance(given.value, (str, bool, int, float)):
+            raise NodeConfigError(f'parameter {name} must be a list of strings, got '
+                                  f'{given.value!r} (of type {type(given.value).__name__}), e.g. '
+                                  f'{name}:=[duration=10.0]')
         if len(given.value) and not all(isinstance(v, str) for v in given.value):
             raise NodeConfigError(f'parameter {name} must be a list of strings, got '
                                   f'{list(given.value)!r}')

@@ -382,8 +382,11 @@ def main(argv=None):
     if argv is None:
         argv = sys.argv[1:]
     argv = list(argv)
-    from rclpy.utilities import remove_ros_args
-    args = build_parser().parse_args(remove_ros_args(['replay'] + argv)[1:])
+    from flex_deploy_sim.ros.stop_signals import non_ros_args
+    rest = non_ros_args('replay', ['replay'] + argv)
+    if rest is None:
+        return EXIT_ERROR
+    args = build_parser().parse_args(rest[1:])
     try:
         if not readable(args.mcap):
             return EXIT_ERROR
@@ -409,10 +412,11 @@ def _replay(args, argv, replayers, stop):
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
+
+    from flex_deploy_sim.ros.stop_signals import init_rclpy
     context = rclpy.Context()
-    rclpy.init(args=['replay'] + argv, context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
+    if not init_rclpy('replay', ['replay'] + argv, context):
+        return EXIT_ERROR
     node = None
     replayer = None
     try:

@@ -42,7 +42,6 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import SetBool, Trigger
 
 from flex_deploy_sim import jit
@@ -61,7 +60,7 @@ from flex_deploy_sim.ros.node_parameters import NodeConfigError, PARAMETER_HELP
 from flex_deploy_sim.ros.node_publishing import SamplePublisher
 from flex_deploy_sim.ros.node_stepping import flush_recording, SteppingLoop
 from flex_deploy_sim.ros.replay import message_class
-from flex_deploy_sim.ros.stop_signals import StopSignals
+from flex_deploy_sim.ros.stop_signals import init_rclpy, StopSignals
 from flex_deploy_sim.simulation import Simulation
 
 # What other modules import from here (tests, bench, the console script).
@@ -467,7 +466,8 @@ def run(argv):
 
 def _spin(argv, stop):
     """Initialise rclpy, spin a ``SimNode`` until done, asked to exit or ``stop``; exit code."""
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    if not init_rclpy(NODE_NAME, argv):
+        return EXIT_ERROR
     node = None
     code = EXIT_OK
     try:

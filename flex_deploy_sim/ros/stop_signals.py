@@ -6,9 +6,14 @@ Python's SIGINT handler raises KeyboardInterrupt anywhere, possibly inside a wri
 executable (``sim_node``, ``replay``, ``attitude_hold``) initialises rclpy without handlers
 and installs these: a signal only records the request (and calls ``on_stop``), and the
 executable's loop, which spins with a short timeout, ends at its next check.
+
+``init_rclpy`` initialises rclpy that way for each of them, and it and ``non_ros_args``
+turn a command line that rcl cannot parse (``-p name:=[a, 1]``, a list of mixed types) into
+one line on stderr.
 """
 
 import signal
+import sys
 
 #: The signals that ask an executable to stop.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -44,3 +49,41 @@ class StopSignals:
             signal.signal(sig, handler)
         self._previous = {}
         return False
+
+
+def init_rclpy(program, args, context=None):
+    """Initialise rclpy without signal handlers (module docstring); return True if it is.
+
+    ``args``: the full argument list (its first entry the program). When rcl refuses the
+    ROS arguments (``RCLError``), print ``<program>: cannot start: ...`` with rcl's reason on
+    stderr and return False: the caller exits with code 1.
+    """
+    import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.signals import SignalHandlerOptions
+    try:
+        rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        _refused(program, exc)
+        return False
+    return True
+
+
+def non_ros_args(program, args):
+    """Return ``args`` without its ROS arguments (``remove_ros_args``), or None.
+
+    None when rcl cannot parse them: ``<program>: cannot start: ...`` is on stderr.
+    """
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.utilities import remove_ros_args
+    try:
+        return remove_ros_args(args)
+    except RCLError as exc:
+        _refused(program, exc)
+        return None
+
+
+def _refused(program, exc):
+    """Print the reason of rcl's refusal of the command line (without its C source lines)."""
+    reason = str(exc).split(', at /')[0]
+    print(f'{program}: cannot start: the ROS arguments are invalid: {reason}', file=sys.stderr)
