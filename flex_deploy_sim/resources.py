@@ -8,8 +8,18 @@ the code runs from a checkout, the installed ones otherwise.
 """
 
 from pathlib import Path
+import stat
 
 PACKAGE_NAME = 'flex_deploy_sim'
+_FILE_KINDS = ((stat.S_ISFIFO, 'a FIFO (named pipe)'), (stat.S_ISCHR, 'a character device'),
+               (stat.S_ISBLK, 'a block device'), (stat.S_ISSOCK, 'a socket'))
+
+
+def file_kind(mode):
+    """Return what a non-regular, non-directory file of ``st_mode`` is, for a message."""
+    return next((text for test, text in _FILE_KINDS if test(mode)), 'not a regular file')
+
+
 _CHECKOUT = Path(__file__).resolve().parent.parent
 
 

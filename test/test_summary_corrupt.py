@@ -108,3 +108,14 @@ def test_a_missing_file_is_an_error_on_stderr(tmp_path, capsys):
     code, out, err = _summary(tmp_path / 'missing.mcap', capsys)
     assert (code, out) == (1, '')
     assert 'No such file or directory' in err and 'missing.mcap' in err
+
+
+def test_a_fifo_or_a_device_is_named_and_never_opened(tmp_path, capsys):
+    """A FIFO (open would wait for a writer) and /dev/zero (endless): named, exit 1, at once."""
+    import os
+    fifo = tmp_path / 'fifo.mcap'
+    os.mkfifo(fifo)
+    for path, what in ((fifo, 'a FIFO (named pipe)'), ('/dev/zero', 'a character device')):
+        code, out, err = _summary(path, capsys)
+        assert (code, out) == (1, '')
+        assert f'cannot read recording {path}: it is {what}, not a regular file' in err

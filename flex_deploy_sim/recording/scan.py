@@ -30,6 +30,7 @@ readers, ``summary`` and ``recover`` all read through it.
 
 import io
 import os
+import stat
 import struct
 import zlib
 
@@ -42,6 +43,7 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
 from mcap.stream_reader import get_chunk_data_stream
 
 from flex_deploy_sim.errors import RecordingError
+from flex_deploy_sim.resources import file_kind
 
 MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
 #: Status values of a scan.
@@ -167,11 +169,16 @@ class McapScan:
         :raises RecordingError: the file cannot be opened (naming it and the OS's reason).
         """
         try:
-            stream = open(self.path, 'rb')
+            mode = os.stat(self.path).st_mode
+            # A FIFO or a device is never opened: it could block or never end.
+            stream = open(self.path, 'rb') if stat.S_ISREG(mode) or stat.S_ISDIR(mode) else None
         except OSError as exc:
             err = RecordingError(f'cannot read recording {self.path}: {exc.strerror or exc}')
             err.errno = exc.errno
             raise err from None
+        if stream is None:
+            raise RecordingError(f'cannot read recording {self.path}: it is {file_kind(mode)}, '
+                                 'not a regular file')
         try:
             with stream:
                 self.size = os.fstat(stream.fileno()).st_size

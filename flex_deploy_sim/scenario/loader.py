@@ -35,6 +35,7 @@ import numpy as np
 import yaml
 
 from flex_deploy_sim.errors import ScenarioError, short_repr
+from flex_deploy_sim.resources import file_kind
 from flex_deploy_sim.scenario.schedules import (_describe, _Fields, ANGLE_RANGE, check_float,
                                                 check_vector, FACTOR_RANGE, FREQUENCY_RANGE,
                                                 Hold, join_path, make_schedule,
@@ -1363,14 +1364,6 @@ def list_bundled():
 
 _NOT_THERE = (errno.ENOENT, errno.ENOTDIR, errno.ENAMETOOLONG)
 
-_FILE_KINDS = ((stat.S_ISFIFO, 'a FIFO (named pipe)'), (stat.S_ISCHR, 'a character device'),
-               (stat.S_ISBLK, 'a block device'), (stat.S_ISSOCK, 'a socket'))
-
-
-def _kind_of(mode):
-    """Return what a non-regular, non-directory file of ``st_mode`` is, for a message."""
-    return next((text for test, text in _FILE_KINDS if test(mode)), 'not a regular file')
-
 
 def _stat(path):
     """Return ``os.stat(path)``, None if nothing is there; raise ScenarioError otherwise.
@@ -1413,7 +1406,7 @@ def _resolve(source):
     if isinstance(source, str) and source in bundled:
         return bundled[source]
     if info is not None and not stat.S_ISDIR(info.st_mode):
-        raise ScenarioError(f'{str(source)!r} is {_kind_of(info.st_mode)}, not a regular '
+        raise ScenarioError(f'{str(source)!r} is {file_kind(info.st_mode)}, not a regular '
                             f'file: give a scenario file (.yaml) or a bundled scenario name',
                             key=str(source))
     if info is not None:
@@ -1477,7 +1470,7 @@ def _read_text(path, name):
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
-            raise ScenarioError(f'the scenario file is {_kind_of(info.st_mode)}, not a regular '
+            raise ScenarioError(f'the scenario file is {file_kind(info.st_mode)}, not a regular '
                                 f'file', name)
         if info.st_size > MAX_FILE_BYTES:
             raise ScenarioError(f'the scenario file is {format_bytes(info.st_size)}, more than '
