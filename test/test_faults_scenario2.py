@@ -60,6 +60,16 @@ RUNS = {
                            ['cannot write the CSV file', 'No such file or directory']),
     'modes_csv_under_file': (['modes', 'part1_hub_beam', '--csv', '{work}/file/modes.csv'],
                              ['{work}/file/modes.csv']),
+    # A FIFO nobody reads as an output: named at once (opening it would block for ever).
+    'mcap_fifo': (['simulate', 'part1_hub_beam', '--set', 'duration=0.02', '--quiet',
+                   '--overwrite', '--mcap', '{work}/fifo.mcap'],
+                  ['cannot record to {work}/fifo.mcap: it is a FIFO (named pipe), not a']),
+    'csv_fifo': (['simulate', 'part1_hub_beam', '--set', 'duration=0.02', '--quiet', '--csv',
+                  '{work}/fifo'],
+                 ['cannot write the CSV file {work}/fifo: it is a FIFO (named pipe) that no '
+                  'process reads']),
+    'modes_csv_fifo': (['modes', 'part1_hub_beam', '--csv', '{work}/fifo'],
+                       ['--csv {work}/fifo: cannot write: it is a FIFO (named pipe) that no']),
 }
 
 
@@ -80,6 +90,7 @@ def ran():
     WORK.mkdir(parents=True, exist_ok=True)
     os.chmod(WORK, 0o755)
     os.mkfifo(WORK / 'fifo')
+    os.mkfifo(WORK / 'fifo.mcap')
     os.symlink(WORK / 'loop_b', WORK / 'loop_a')
     os.symlink(WORK / 'loop_a', WORK / 'loop_b')
     (WORK / 'file').write_text('a regular file\n')

@@ -42,6 +42,7 @@ import json
 import os
 from pathlib import Path
 import re
+import stat
 import struct
 import sys
 import threading
@@ -57,6 +58,7 @@ import yaml
 
 from flex_deploy_sim import __version__
 from flex_deploy_sim.errors import RecordingError
+from flex_deploy_sim.resources import file_kind
 
 PROFILE = 'ros2'
 SCHEMA_ENCODING = 'ros2msg'
@@ -358,6 +360,22 @@ def parse_qos_yaml(text):
 
 # --------------------------------------------------------------------------- writing
 
+def _non_regular_error(path, mode):
+    """Return the RecordingError of recording to ``path``, which is not a regular file."""
+    return RecordingError(f'cannot record to {path}: it is {file_kind(mode)}, not a regular '
+                          'file (record to a file or a bag folder)')
+
+
+def _refuse_non_regular(path):
+    """Raise RecordingError if ``path`` exists and is not a regular file (a FIFO, a device)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return
+    if not stat.S_ISREG(mode):
+        raise _non_regular_error(path, mode)
+
+
 class _UnbufferedFile:
     """A binary file whose every ``write`` goes to the OS at once (no user-space buffer).
 
@@ -370,9 +388,18 @@ class _UnbufferedFile:
         # O_EXCL creates the file or fails if it exists, atomically: no recording is lost.
         # The file is truncated only once this writer holds its lock: a second writer of the
         # same path fails on the lock and leaves the first one's file alone.
-        flags = os.O_WRONLY | os.O_CREAT | (0 if overwrite else os.O_EXCL)
+        # A FIFO or a device is refused (a recording is a file the recorder cuts back and
+        # reads again); O_NONBLOCK keeps the open from waiting for a FIFO's reader should one
+        # appear at the path in between, and leaves a regular file unaffected.
+        _refuse_non_regular(path)
+        flags = os.O_WRONLY | os.O_CREAT | os.O_NONBLOCK | (0 if overwrite else os.O_EXCL)
         fd = os.open(path, flags, 0o666)
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            os.close(fd)
+            raise _non_regular_error(path, mode)
         try:
+            os.set_blocking(fd, True)
             take_lock(fd, path)
             os.ftruncate(fd, 0)
             self._raw = open(fd, 'wb', buffering=0)

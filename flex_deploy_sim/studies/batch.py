@@ -48,7 +48,7 @@ import numpy as np
 
 from flex_deploy_sim.errors import FlexDeployError, NonFiniteError, RecordingError
 from flex_deploy_sim.simulation import Simulation
-from flex_deploy_sim.studies.common import add_scenario_arguments
+from flex_deploy_sim.studies.common import add_scenario_arguments, open_for_writing
 
 
 def csv_header(n_hinges):
@@ -237,7 +237,7 @@ class CsvOutput:
         self.flush_period = float(flush_period)
         self.rows = 0
         try:
-            self._file = open(path, 'wb', buffering=0)
+            self._file = open_for_writing(path)
         except OSError as exc:
             raise _storage_error(f'cannot write the CSV file {self.path}: '
                                  f'{_os_reason(exc)}', exc) from None

@@ -1,5 +1,6 @@
 """What the study sub-commands share: running one into a folder and saying what it wrote."""
 
+import errno
 import os
 from pathlib import Path
 import sys
@@ -12,6 +13,27 @@ from flex_deploy_sim.errors import FlexDeployError, RecordingError
 def os_reason(exc):
     """Return the OS's reason of an OSError (``strerror``), or its text."""
     return (getattr(exc, 'strerror', None) or str(exc)) or type(exc).__name__
+
+
+def open_for_writing(path, text=False):
+    """Open ``path`` for writing (created or truncated) without waiting on a FIFO.
+
+    A regular file, ``/dev/null`` or a FIFO that a process reads (``--csv >(gzip > x.gz)``)
+    is opened as ``open(path, 'w')`` would; a FIFO that nobody reads, which would block the
+    open for ever, raises OSError ``ENXIO`` with a reason saying so. ``text``: a text file
+    (newline='', for csv), else binary and unbuffered.
+    """
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NONBLOCK, 0o666)
+    except OSError as exc:
+        if exc.errno == errno.ENXIO:
+            raise OSError(errno.ENXIO, 'it is a FIFO (named pipe) that no process reads',
+                          str(path)) from None
+        raise
+    os.set_blocking(fd, True)
+    if text:
+        return open(fd, 'w', newline='', encoding='utf-8')
+    return open(fd, 'wb', buffering=0)
 
 
 def prepare_output_dir(path, option='--out'):

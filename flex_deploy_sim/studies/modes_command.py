@@ -37,7 +37,7 @@ import sys
 from flex_deploy_sim.errors import FlexDeployError
 from flex_deploy_sim.fem.mode_kinds import all_modes, MOTION_KINDS
 from flex_deploy_sim.simulation import Simulation
-from flex_deploy_sim.studies.common import add_scenario_arguments
+from flex_deploy_sim.studies.common import add_scenario_arguments, open_for_writing
 
 CSV_HEADER = ('mode', 't', 'omega', 'frequency_hz', 'kind', 'share', 'rigid') + MOTION_KINDS
 """The CSV columns of ``--csv``."""
@@ -108,14 +108,14 @@ def run(args):
         print(f'  (the model has only {len(kinds)} modes)')
     if args.csv:
         try:
-            with open(args.csv, 'w', newline='') as handle:
+            with open_for_writing(args.csv, text=True) as handle:
                 writer = csv.writer(handle)
                 writer.writerow(CSV_HEADER)
                 for row in csv_rows(sim.t, omega, kinds):
                     writer.writerow([v if isinstance(v, (int, str)) else repr(float(v))
                                      for v in row])
         except OSError as exc:
-            return _error(f'--csv {args.csv}: cannot write: {exc}')
+            return _error(f'--csv {args.csv}: cannot write: {exc.strerror or exc}')
         print(f'  CSV written to {args.csv}')
     return 0
 
