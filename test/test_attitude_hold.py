@@ -136,7 +136,10 @@ def test_bad_wrenches_are_rejected_with_the_reason_and_change_nothing(ros):
     cases = {'nan': ('hub', 'force.y', float('nan'), 'wrench.force.y = nan'),
              'inf': ('world', 'torque.x', float('inf'), 'wrench.torque.x = inf'),
              'frame': ('map', 'torque.z', 1.0,
-                       "'map' is neither the hub frame 'hub' nor the world frame 'world'")}
+                       "'map' is neither the hub frame 'hub' nor the world frame 'world'"),
+             # Past the scenario loads' range (1e12): the solver would only fail on it.
+             'huge': ('hub', 'torque.z', 1e300,
+                      'wrench.torque.z = 1e+300 N m is outside [-1e+12, 1e+12] N m')}
     for frame_id, field, value, reason in cases.values():
         bad = WrenchStamped()
         bad.header.frame_id = frame_id
@@ -145,7 +148,7 @@ def test_bad_wrenches_are_rejected_with_the_reason_and_change_nothing(ros):
         assert not sim.handle_command('wrench', bad, b'')
         assert reason in sim.commands.last_rejection
         assert sim.sim.inputs.hub_wrench is held
-    assert sim.commands.rejected['wrench'] == 3
+    assert sim.commands.rejected['wrench'] == 4
     world = WrenchStamped()
     world.header.frame_id = 'world'
     world.wrench.force.x = 5.0

@@ -5,8 +5,9 @@ on the hub, in ``header.frame_id``: the hub frame (parameter ``hub_frame_id``, b
 or the world frame (``frame_id``: N, or the orbit frame O in orbit, where the wrench is held
 constant in O). It acts from the sim time it is taken (the next solver step) and is held
 until the next one (zero-order hold; ``fem.dynamics.HubWrench``). A wrench with a NaN or
-infinite component, an unknown frame, or sent to a scenario without a hub is rejected with
-the reason and counted; nothing changes.
+infinite component or one beyond ``MAX_WRENCH`` (the scenario loads' range), an unknown
+frame, or sent to a scenario without a hub is rejected with the reason and counted; nothing
+changes.
 
 ``wrench_timeout`` [s of sim time, 0 = never]: a wrench held that long without a newer one
 drops back to zero (it acts over exactly ``wrench_timeout`` when that is whole steps), with
@@ -30,6 +31,9 @@ from flex_deploy_sim.ros import messages
 
 #: The command kind of ``~/hub/wrench`` (``outputs.COMMAND_TOPICS``).
 WRENCH_KIND = 'wrench'
+#: Largest force [N] and torque [N m] component of a hub wrench: the range of a scenario
+#: load's ``force`` and ``moment`` (``scenario.loader.RANGES``), far past any actuator.
+MAX_WRENCH = 1e12
 
 
 def wrench_from_message(msg, hub_frame_id, world_frame_id, in_orbit, has_hub=True):
@@ -56,6 +60,10 @@ def wrench_from_message(msg, hub_frame_id, world_frame_id, in_orbit, has_hub=Tru
     for name, value in values.items():
         if not math.isfinite(value):
             raise CommandError(f'hub/wrench: wrench.{name} = {value!r} is not a finite number')
+        if abs(value) > MAX_WRENCH:
+            unit = 'N' if name.startswith('force') else 'N m'
+            raise CommandError(f'hub/wrench: wrench.{name} = {value!r} {unit} is outside '
+                               f'[-{MAX_WRENCH:g}, {MAX_WRENCH:g}] {unit}')
     return HubWrench(frame, (w.force.x, w.force.y, w.force.z),
                      (w.torque.x, w.torque.y, w.torque.z))
 
