@@ -220,11 +220,12 @@ def test_a_reduced_block_on_a_scenario_it_does_not_model_is_refused(name, method
 def test_floating_stepper_takes_the_bending_alias_and_names_an_unknown_kind():
     """``kinds=['bending']`` (bench_floating --kinds bending) is bending_in_plane."""
     from flex_deploy_sim.reduced.floating import FloatingStepper
-    sim = Simulation('part1_hub_beam', ['reduced.method=floating'])
+    sim = Simulation('part1_hub_beam', ['reduced.method=floating', 'reduced.n_modes=2',
+                                         'bars[0].elements=4'])
     args = (sim.model, sim.scenario.reduced, sim.scenario.solver)
-    alias = FloatingStepper(*args, kinds=['bending'])
-    full = FloatingStepper(*args, kinds=['bending_in_plane'])
+    alias = FloatingStepper(*args, kinds=['bending'], nonlinearity='linear')
+    full = FloatingStepper(*args, kinds=['bending_in_plane'], nonlinearity='linear')
     assert alias.modes.kinds == full.modes.kinds
     assert np.array_equal(alias.modes.frequencies, full.modes.frequencies)
     with pytest.raises(ValueError, match='mode kinds must be among .*got twisting'):
-        FloatingStepper(*args, kinds=['twisting'])
+        FloatingStepper(*args, kinds=['twisting'], nonlinearity='linear')
