@@ -68,6 +68,9 @@ RUNS = {
                   '{work}/fifo'],
                  ['cannot write the CSV file {work}/fifo: it is a FIFO (named pipe) that no '
                   'process reads']),
+    'plot_fifo': (['plot', '{work}/fifo.mcap'],
+                  ['cannot read {work}/fifo.mcap: it is a FIFO (named pipe), not a regular']),
+    'plot_zero': (['plot', '/dev/zero'], ['cannot read /dev/zero: it is a character device']),
     'modes_csv_fifo': (['modes', 'part1_hub_beam', '--csv', '{work}/fifo'],
                        ['--csv {work}/fifo: cannot write: it is a FIFO (named pipe) that no']),
 }
@@ -220,8 +223,8 @@ def test_a_reduced_block_on_a_scenario_it_does_not_model_is_refused(name, method
 def test_floating_stepper_takes_the_bending_alias_and_names_an_unknown_kind():
     """``kinds=['bending']`` (bench_floating --kinds bending) is bending_in_plane."""
     from flex_deploy_sim.reduced.floating import FloatingStepper
-    sim = Simulation('part1_hub_beam', ['reduced.method=floating', 'reduced.n_modes=2',
-                                         'bars[0].elements=4'])
+    sim = Simulation('part1_hub_beam',
+                     ['reduced.method=floating', 'reduced.n_modes=2', 'bars[0].elements=4'])
     args = (sim.model, sim.scenario.reduced, sim.scenario.solver)
     alias = FloatingStepper(*args, kinds=['bending'], nonlinearity='linear')
     full = FloatingStepper(*args, kinds=['bending_in_plane'], nonlinearity='linear')
