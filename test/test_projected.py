@@ -87,6 +87,34 @@ def test_whole_space_basis_reproduces_the_full_model():
     assert np.max(np.abs(hub_r - hub)) <= 1e-7 * np.max(np.abs(hub))
 
 
+def test_whole_space_basis_reproduces_the_full_model_without_a_hub():
+    """The other scenario kind the method accepts: a free bar, basis in the inertial frame.
+
+    flying_spaghetti on 2 elements (5 free nodes x 6 = 30 dofs: 6 rigid, 8 + 8 bending, 4
+    axial, 4 torsion); the node positions over 1 s equal the full model's to 1e-9 of the
+    bar's travel (the Newton tolerance; measured 1.4e-14 m over 1.93 m).
+    """
+    base = ['bars[0].elements=2', 'duration=1.0', 'solver.residual_tol=1e-11']
+    whole = ['reduced.method=projected', 'reduced.frame=inertial',
+             'reduced.modes={rigid: 6, bending_in_plane: 8, bending_out_of_plane: 8, '
+             'axial: 4, torsion: 4}']
+
+    def positions(overrides):
+        sim = Simulation('flying_spaghetti', overrides)
+        x = [np.array(sim.state.x)]
+        while sim.t < 1.0 - 1e-9:
+            sim.advance()
+            x.append(np.array(sim.state.x))
+        return np.array(x), sim
+
+    full, _ = positions(base)
+    reduced, sim = positions(base + whole)
+    assert sim.stepper.basis.shape == (30, 30)
+    travel = np.max(np.abs(full - full[0]))
+    assert travel > 1.0
+    assert np.max(np.abs(reduced - full)) <= 1e-9 * travel
+
+
 # Bars 1e4 times stiffer, and generalized-alpha with rho_inf = 0 so that the stiffened modes
 # (877 rad/s and up: unresolved at dt = 0.01 s) are annihilated instead of ringing: the full
 # model then follows the rigid model (model: rigid) to 1e-4 of the hub's peak angle.
