@@ -42,12 +42,16 @@
        `ruckig` of the Jazzy distribution builds the C++ library without its Python module
        (BUILD_PYTHON_MODULE is off by default), and rosdep's python.yaml has no pip key for
        it, so it cannot be an exec_depend. -->
+  <!-- Optional, no rosdep key (pip install imageio-ffmpeg): the ffmpeg binary that the
+       animate command writes its MP4 files with; a GIF needs only matplotlib and Pillow. -->
   <!-- Optional, no rosdep key (pip install threadpoolctl): caps BLAS at one thread for the
        small dense factorisations; without it set OPENBLAS_NUM_THREADS=1 (README). -->
 
   <!-- ament_flake8's configuration is what setup.cfg mirrors (test/test_lint.py) -->
   <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <!-- Pillow: the animate test reads the GIF's frames back -->
+  <test_depend>python3-pil</test_depend>
   <!-- rosbags (pip key in rosdep's python.yaml): the tests' independent reader of recordings -->
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-flake8</test_depend>

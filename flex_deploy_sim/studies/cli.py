@@ -16,6 +16,8 @@ Sub-commands:
   ``study part2`` its Part II studies; ``study hold`` the hub torque that holds the attitude
   during a deployment (:mod:`flex_deploy_sim.studies.hold`).
 - ``plot RUN``: one figure of a run's CSV or MCAP (:mod:`flex_deploy_sim.studies.plot`).
+- ``animate RUN.mcap|SCENARIO --out FILE``: a GIF or MP4 of the structure moving
+  (:mod:`flex_deploy_sim.studies.animate`).
 - ``sweep SCENARIO --vary KEY=V1,V2,...``: runs of the product of values, locally or on
   Dask (:mod:`flex_deploy_sim.studies.sweep`).
 - ``warm_up``: compile the numba kernels now, once per install
@@ -31,6 +33,7 @@ import importlib.util
 
 from flex_deploy_sim import __version__
 from flex_deploy_sim import resources
+from flex_deploy_sim.studies import animate
 from flex_deploy_sim.studies import hold
 from flex_deploy_sim.studies import modes_command
 from flex_deploy_sim.studies import part1
@@ -220,6 +223,7 @@ def build_parser():
     _add_optional_commands(subparsers)
     modes_command.add_parser(subparsers)
     plot.add_parser(subparsers)
+    animate.add_parser(subparsers)
     sweep.add_parser(subparsers)
     warm_up.add_parser(subparsers)
     study = subparsers.add_parser('study', help="the seed report's studies, with figures")

@@ -3,6 +3,7 @@
 import errno
 import os
 from pathlib import Path
+import stat
 import sys
 import tempfile
 import time
@@ -34,6 +35,24 @@ def open_for_writing(path, text=False):
     if text:
         return open(fd, 'w', newline='', encoding='utf-8')
     return open(fd, 'wb', buffering=0)
+
+
+def file_head(path, n, error):
+    """Return the first ``n`` bytes of the regular file ``path``, or raise ``error(message)``.
+
+    A FIFO or a device is refused without being opened (a FIFO would block the open,
+    /dev/zero never ends); an unreadable file names the OS's reason.
+    """
+    from flex_deploy_sim.resources import file_kind
+
+    mode = os.stat(path).st_mode
+    if not stat.S_ISREG(mode):
+        raise error(f'cannot read {path}: it is {file_kind(mode)}, not a regular file')
+    try:
+        with open(path, 'rb') as handle:
+            return handle.read(n)
+    except OSError as exc:
+        raise error(f'cannot read {path}: {exc.strerror or exc}') from None
 
 
 def prepare_output_dir(path, option='--out'):

@@ -59,13 +59,11 @@ import csv
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
-import stat
 import sys
 
 import numpy as np
 
 from flex_deploy_sim.errors import FlexDeployError
-from flex_deploy_sim.resources import file_kind
 
 EXIT_BAD_INPUT = 1
 """Exit code for bad input (as ``simulate``)."""
@@ -444,15 +442,8 @@ def read_run(path):
         raise PlotInputError(f'no such file: {p}')
     if p.is_dir():
         return read_mcap_run(p)
-    mode = p.stat().st_mode
-    if not stat.S_ISREG(mode):          # a FIFO would block the open, /dev/zero never ends
-        raise PlotInputError(f'cannot read {p}: it is {file_kind(mode)}, not a regular file')
-    try:
-        with open(p, 'rb') as handle:
-            head = handle.read(len(MCAP_MAGIC))
-    except OSError as exc:
-        raise PlotInputError(f'cannot read {p}: {exc.strerror or exc}') from None
-    if head == MCAP_MAGIC:
+    from flex_deploy_sim.studies.common import file_head
+    if file_head(p, len(MCAP_MAGIC), PlotInputError) == MCAP_MAGIC:
         return read_mcap_run(p)
     if p.suffix.lower() == '.mcap':
         raise PlotInputError(f'{p}: not an MCAP file (no MCAP magic at its start)')
