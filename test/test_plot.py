@@ -134,7 +134,7 @@ def test_csv_figure_has_every_panel_with_the_csv_data(runs, tmp_path):
     col = _columns(csv_path)
     fig = plot.build_figure(csv_path)
     assert fig.get_suptitle() == 'case1'
-    lines = _check_axes(fig)
+    lines = _check_axes(fig, missing=('hub_torque',))
     for key, name in (('hub_angle', 'hub_angle'), ('hinge_angles', 'hinge_1'),
                       ('hinge_torques', 'hinge_torque_1'), ('tip_deflection', 'tip_deflection'),
                       ('angular_momentum', 'angular_momentum')):
@@ -152,7 +152,7 @@ def test_simulate_mcap_figure_matches_the_csv_of_the_same_run(runs, tmp_path):
     col = _columns(csv_path)
     fig = plot.build_figure(mcap_path)
     assert fig.get_suptitle() == SCENARIO          # from the recorded scenario metadata
-    lines = _check_axes(fig, missing=('energy',))
+    lines = _check_axes(fig, missing=('energy', 'hub_torque'))
     for key, name in (('hub_angle', 'hub_angle'), ('tip_deflection', 'tip_deflection'),
                       ('hinge_angles', 'hinge_1'), ('hinge_torques', 'hinge_torque_1')):
         t, y = _ydata(lines, key)
@@ -172,7 +172,7 @@ def test_node_recording_plots_and_agrees_with_the_batch_csv(node_run, tmp_path):
     run = plot.read_run(mcap_path)
     assert run.kind == 'mcap' and run.title == SCENARIO
     fig = plot.build_figure(run)
-    lines = _check_axes(fig, missing=('energy',))
+    lines = _check_axes(fig, missing=('energy', 'hub_torque'))
     for key, name in (('hub_angle', 'hub_angle'), ('tip_deflection', 'tip_deflection'),
                       ('hinge_angles', 'hinge_1')):
         t, y = _ydata(lines, key)
@@ -265,3 +265,47 @@ def test_show_without_a_display_is_an_error_after_saving(runs, tmp_path, capsys,
     assert out.is_file()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith('error: --show needs a display')
+
+
+def _wrench(frame_id, torque_z):
+    from geometry_msgs.msg import WrenchStamped
+    msg = WrenchStamped()
+    msg.header.frame_id = frame_id
+    msg.wrench.torque.z = torque_z
+    return serialize_message(msg)
+
+
+def test_hub_torque_panel_holds_the_commands_the_node_took(tmp_path):
+    """Recorded ~/hub/wrench commands as the node holds them, about the deployment axis.
+
+    A synthetic recording (metadata of the node: hub frame 'hub', world 'world',
+    wrench_timeout 0.5 s): the hub turned by 90 deg about z (the deployment axis) at all
+    times; 5 N m about z in the hub frame at 1 s, a NaN command at 2 s (rejected by the
+    node: no change), -3 N m about world z at 3 s (the same axis: -3), 7 N m in a frame
+    'map' (rejected) at 3.2 s. Expected, exactly: 0 until 1 s, 5 until 1.5 s (timeout), 0
+    until 3 s, -3 until 3.5 s, then 0 to the end (5 s).
+    """
+    from nav_msgs.msg import Odometry
+    path = tmp_path / 'wrench.mcap'
+    meta = {'parameters': {'hub_frame_id': 'hub', 'frame_id': 'world',
+                           'wrench_timeout': '0.5'}}
+    rec = McapRecorder(path, metadata=meta)
+    rec.add_topic('/sim_node/hub/odometry', 'nav_msgs/msg/Odometry')
+    rec.add_topic('/sim_node/joint_states', 'sensor_msgs/msg/JointState')
+    rec.add_topic('/sim_node/hub/wrench', 'geometry_msgs/msg/WrenchStamped')
+    from sensor_msgs.msg import JointState
+    for k in range(11):
+        odom = Odometry()
+        odom.pose.pose.orientation.z = odom.pose.pose.orientation.w = 2 ** -0.5
+        rec.write('/sim_node/hub/odometry', serialize_message(odom), k * 500_000_000)
+        rec.write('/sim_node/joint_states', serialize_message(JointState()), k * 500_000_000)
+    for t, frame, tz in ((1.0, 'hub', 5.0), (2.0, 'hub', float('nan')),
+                         (3.0, 'world', -3.0), (3.2, 'map', 7.0)):
+        rec.write('/sim_node/hub/wrench', _wrench(frame, tz), int(t * 1e9))
+    assert rec.close()
+    run = plot.read_run(path)
+    panel = {p.key: p for p in run.panels}['hub_torque']
+    (series,) = panel.series
+    expected = [(0.0, 0.0), (1.0, 0.0), (1.0, 5.0), (1.5, 5.0), (1.5, 0.0), (3.0, 0.0),
+                (3.0, -3.0), (3.5, -3.0), (3.5, 0.0), (5.0, 0.0)]
+    np.testing.assert_allclose(np.column_stack([series.t, series.y]), expected, atol=1e-12)

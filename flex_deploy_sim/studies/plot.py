@@ -73,6 +73,7 @@ PANELS = (
     ('hub_angle', 'hub angle [rad]'),
     ('hinge_angles', 'hinge angles [rad]'),
     ('hinge_torques', 'hinge drive torques [N m]'),
+    ('hub_torque', 'hub torque [N m]'),
     ('tip_deflection', 'tip deflection [m]'),
     ('angular_momentum', 'angular momentum [kg m$^2$/s]'),
     ('energy', 'energy [J]'),
@@ -80,7 +81,7 @@ PANELS = (
 TIME_LABEL = 'time [s]'
 MISSING = 'not in this recording'
 NO_HINGES = 'no hinges in this run'
-FIGSIZE = (8.0, 13.0)
+FIGSIZE = (8.0, 15.0)
 MCAP_MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
 
 #: Required CSV columns (the hinge columns come in triples ``hinge_k``, ``hinge_rate_k``,
@@ -93,6 +94,9 @@ ODOMETRY = '/hub/odometry'
 JOINT_STATES = '/joint_states'
 POSES = '/bars/poses'
 DIAGNOSTICS = '/diagnostics'
+WRENCH = '/hub/wrench'
+NO_WRENCH_CSV = (f'{MISSING}: a batch run takes no ~/hub/wrench (hub moments of the '
+                 'scenario are loads in its file)')
 DRIFT_KEY = 'angular momentum drift [kg m^2/s]'
 
 
@@ -102,11 +106,15 @@ class PlotInputError(FlexDeployError, ValueError):
 
 @dataclass
 class Series:
-    """One curve: ``label``, time ``t`` [s] and values ``y`` (the panel's unit), shape (n,)."""
+    """One curve: ``label``, time ``t`` [s] and values ``y`` (the panel's unit), shape (n,).
+
+    ``marker``: a matplotlib marker for sparse samples (drawn as points, not a line).
+    """
 
     label: str
     t: np.ndarray
     y: np.ndarray
+    marker: str = ''
 
 
 @dataclass
@@ -212,6 +220,7 @@ def read_csv_run(path):
     panels['angular_momentum'].series += [
         Series('about the deployment axis', t, col['angular_momentum']),
         Series('magnitude |L|', t, col['angular_momentum_norm'])]
+    panels['hub_torque'].note = NO_WRENCH_CSV
     panels['energy'].series += [
         Series('kinetic', t, col['kinetic_energy']),
         Series('strain', t, col['strain_energy']),
@@ -320,7 +329,7 @@ def read_mcap_run(path):
         name, model, why = _scenario_model(meta)
         axis_B = model.deploy_axis_B if model is not None else np.array([0.0, 0.0, 1.0])
         chosen = {}
-        odom, joints, poses, drift = [], [], {}, []
+        odom, joints, poses, drift, wrenches = [], [], {}, [], []
         classes = {}
 
         def decode(msg_type, data):
@@ -329,7 +338,7 @@ def read_mcap_run(path):
             return deserialize_message(data, classes[msg_type])
 
         for topic, msg_type, log_ns, data, _ in recorder.read_messages(path):
-            for suffix in (ODOMETRY, JOINT_STATES, POSES, DIAGNOSTICS):
+            for suffix in (ODOMETRY, JOINT_STATES, POSES, DIAGNOSTICS, WRENCH):
                 if topic.endswith(suffix):
                     chosen.setdefault(suffix, topic)
                     break
@@ -350,6 +359,10 @@ def read_mcap_run(path):
                 if msg.poses:
                     tip = msg.poses[-1].position
                     poses[log_ns] = (tip.x, tip.y, tip.z)
+            elif suffix == WRENCH:
+                msg = decode(msg_type, data)
+                tq = msg.wrench.torque
+                wrenches.append((t, msg.header.frame_id, (tq.x, tq.y, tq.z)))
             elif suffix == DIAGNOSTICS:
                 for status in decode(msg_type, data).status:
                     for kv in status.values:
@@ -375,15 +388,76 @@ def read_mcap_run(path):
                hub_angle_from_attitudes(od[:, 4:8], axis_B)))
     _joint_panels(panels, joints)
     _tip_panel(panels['tip_deflection'], model, why, od, joints, poses)
+    _hub_torque_panel(panels['hub_torque'], meta, axis_B, od, wrenches)
     if drift:
         d = np.array(drift, dtype=float)
         panels['angular_momentum'].series.append(
-            Series('drift |L - L0| (from /diagnostics)', d[:, 0], d[:, 1]))
+            Series('drift |L - L0|, as /diagnostics sampled it', d[:, 0], d[:, 1], 'o'))
+        panels['angular_momentum'].note = (
+            f'{len(d)} points, one per recorded /diagnostics status (sim_node: every '
+            'diagnostics_period of wall time); the momentum itself is not recorded')
     else:
         panels['angular_momentum'].note = f'{MISSING} (no /diagnostics momentum drift)'
     panels['energy'].note = (f'{MISSING} (the node publishes no energy; '
                              f'bar node velocities are not recorded)')
     return Run(name or path.stem, str(path), 'mcap', [panels[key] for key, _ in PANELS])
+
+
+def held_hub_torque(meta, axis_B, odometry, wrenches, t_end):
+    """Return ``(t, torque)``: the hub torque about the deployment axis [N m] the node held.
+
+    ``meta``: the recording's metadata (the node's ``parameters``: ``frame_id``,
+    ``hub_frame_id``, ``wrench_timeout``); ``odometry`` rows ``(t, x, y, z, qx, qy, qz,
+    qw)``; ``wrenches``: ``(t, frame_id, torque (3,))`` of every recorded ``~/hub/wrench``.
+    Only the commands the node takes count: finite, in the hub frame or the world frame,
+    within ``hub_wrench.MAX_WRENCH`` (a rejected one is recorded too, and changes nothing).
+    A world-frame torque is projected on the deployment axis turned to the world frame by
+    the hub attitude of the latest odometry sample at or before it. Each is held until the
+    next one, or drops to zero after ``wrench_timeout`` when that is > 0. The result is a
+    step curve (two points per change) from 0 to ``t_end``.
+    """
+    from flex_deploy_sim.fem.rotations import dcm_from_quat
+    from flex_deploy_sim.ros.hub_wrench import MAX_WRENCH
+
+    params = meta.get('parameters', {})
+    hub_frame, world_frame = params.get('hub_frame_id', 'hub'), params.get('frame_id', 'world')
+    try:
+        timeout = max(float(params.get('wrench_timeout', 0.0)), 0.0)
+    except ValueError:
+        timeout = 0.0
+    od_t = odometry[:, 0]
+    held = []
+    for t, frame_id, torque in wrenches:
+        tau = np.asarray(torque, dtype=float)
+        if not (np.isfinite(tau).all() and np.abs(tau).max() <= MAX_WRENCH):
+            continue
+        if frame_id == hub_frame:
+            value = float(tau @ axis_B)
+        elif frame_id == world_frame:
+            row = odometry[max(int(np.searchsorted(od_t, t, side='right')) - 1, 0)]
+            value = float(tau @ (dcm_from_quat(row[4:8]) @ axis_B))
+        else:
+            continue
+        held.append((t, value))
+    ts, ys = [0.0], [0.0]
+    for k, (t, value) in enumerate(held):
+        ts += [t, t]
+        ys += [ys[-1], value]
+        end = held[k + 1][0] if k + 1 < len(held) else t_end
+        if timeout > 0.0 and t + timeout < end:
+            ts += [t + timeout, t + timeout]
+            ys += [value, 0.0]
+    ts.append(max(t_end, ts[-1]))
+    ys.append(ys[-1])
+    return np.array(ts), np.array(ys)
+
+
+def _hub_torque_panel(panel, meta, axis_B, od, wrenches):
+    if not wrenches:
+        panel.note = f'{MISSING} (no ~/hub/wrench commands)'
+        return
+    t, y = held_hub_torque(meta, axis_B, od, wrenches, float(od[-1, 0]))
+    panel.series.append(Series('about the deployment axis, held from each ~/hub/wrench', t, y))
 
 
 def _joint_panels(panels, joints):
@@ -471,12 +545,17 @@ def build_figure(run, figure=None):
                 default=1.0)
     for ax, panel in zip(axes, run.panels):
         for s in panel.series:
-            ax.plot(s.t, s.y, label=s.label, linewidth=1.0)
+            if s.marker:
+                ax.plot(s.t, s.y, s.marker, label=s.label, markersize=3.0)
+            else:
+                ax.plot(s.t, s.y, label=s.label, linewidth=1.0)
         ax.set_ylabel(panel.ylabel)
         ax.grid(True, linewidth=0.3)
         if panel.series:
             if len(panel.series) > 1 or panel.key == 'tip_deflection' or run.kind == 'mcap':
                 ax.legend(loc='best', fontsize='small')
+            if panel.note:
+                ax.set_title(panel.note, fontsize='x-small', color='0.4', loc='left')
         else:
             ax.text(0.5, 0.5, panel.note or MISSING, transform=ax.transAxes, ha='center',
                     va='center', color='0.4', wrap=True)
