@@ -676,6 +676,10 @@ def test_orbit_world_view_is_the_lvlh_frame():
     inertial = messages.world_view(obs, None)
     yaw_N = 2 * math.atan2(inertial.hub_quat_WB[2], inertial.hub_quat_WB[3])
     assert yaw_N - yaw0 == pytest.approx(obs.hub_angle + n * obs.t, abs=1e-9)
+    # The node says which frame its world frame is (log line and /diagnostics).
+    from flex_deploy_sim.ros.diagnostics import world_frame
+    assert world_frame(sim).startswith('O (orbit frame, LVLH')
+    assert world_frame(Simulation(SCENARIO, SMALL)) == 'N (inertial)'
 
 
 def test_batch_mcap_records_the_node_topics(tmp_path):

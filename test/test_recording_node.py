@@ -69,6 +69,7 @@ def test_a_removed_recording_is_a_warning_and_the_run_goes_on(ros, tmp_path):
     ros.spin_until(lambda: node.sim.t >= 2.0 and 'diagnostics' in node.outputs.last)
     level, message, values = last_status(node)
     assert 'recording' not in message and values['recording'] == 'on', message
+    assert values['world frame'] == 'world = N (inertial)'
     shutil.rmtree(folder)
     t_removed = node.sim.t
     ros.spin_until(lambda: 'recording: file' in last_status(node)[1])

@@ -83,6 +83,13 @@ def command_stats(commands):
         return [('command stats', f'unavailable: {describe(exc)}')]
 
 
+def world_frame(sim):
+    """Return what the node's world frame is for ``sim``: N, or the orbit frame O."""
+    if sim.scenario.orbit is not None:
+        return 'O (orbit frame, LVLH: x radial out, y along-track, z orbit normal)'
+    return 'N (inertial)'
+
+
 class NameWatch:
     """Notice another node with this node's name and namespace in the ROS graph.
 
@@ -187,7 +194,9 @@ class NodeDiagnostics:
         achieved = 'n/a' if node.achieved_rtf is None else float(node.achieved_rtf)
         values = [('real time factor (requested)', float(node.cfg['real_time_factor'])),
                   ('real time factor (achieved)', achieved),
-                  ('state', state)]
+                  ('state', state),
+                  ('world frame', f'{node.cfg.get("frame_id", "world")} = '
+                                  f'{world_frame(node.sim)}')]
         values += out_mod.solver_values(obs, self.L0_N)
         values += [(f'rejected commands ({k})', n) for k, n in node.rejected.items()]
         values += [(f'accepted commands ({k})', n) for k, n in node.accepted.items()]

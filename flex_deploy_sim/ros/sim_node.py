@@ -52,7 +52,8 @@ from flex_deploy_sim.ros import node_parameters
 from flex_deploy_sim.ros import outputs as out_mod
 from flex_deploy_sim.ros.callback_guard import CallbackGuard
 from flex_deploy_sim.ros.command_replay import CommandReplay, load_replay
-from flex_deploy_sim.ros.diagnostics import NodeDiagnostics, timer_period, written_messages
+from flex_deploy_sim.ros.diagnostics import NodeDiagnostics, timer_period, world_frame
+from flex_deploy_sim.ros.diagnostics import written_messages
 from flex_deploy_sim.ros.hub_wrench import WrenchInput
 from flex_deploy_sim.ros.node_commands import CommandIntake, hold_current_angles
 from flex_deploy_sim.ros.node_commands import make_commander
@@ -176,6 +177,7 @@ class SimNode(Node):
             f'scenario {self.sim.scenario.name} ({self.sim.scenario.model}, dt = '
             f'{self.sim.dt:g} s), real_time_factor {cfg["real_time_factor"]:g}, publishing '
             f'every {node_parameters.publish_steps(cfg["publish_period"], self.sim.dt)} steps'
+            f', world frame {cfg["frame_id"]!r} = {world_frame(self.sim)}'
             + (f', recording to {recorder.path}' if recorder else '')
             + (f', replaying {len(self.replay)} commands' if self.replay else ''))
 
