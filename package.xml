@@ -24,6 +24,9 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- launch/flex_deploy_sim.launch.py (rviz2, which it can start, is left to the user) -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <!-- numba compiles the element kernels; without it the numpy versions run (slower). -->
@@ -50,8 +53,6 @@
   <!-- ament_flake8's configuration is what setup.cfg mirrors (test/test_lint.py) -->
   <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <!-- Pillow: the animate test reads the GIF's frames back -->
-  <test_depend>python3-pil</test_depend>
   <!-- rosbags (pip key in rosdep's python.yaml): the tests' independent reader of recordings -->
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-flake8</test_depend>

@@ -29,6 +29,8 @@ setup(
         ('share/' + package_name + '/config',
          _files('config/*.yaml') + _files('config/README.md')),
         ('share/' + package_name + '/config/scenarios', _files('config/scenarios/*.yaml')),
+        ('share/' + package_name + '/launch', _files('launch/*.launch.py')),
+        ('share/' + package_name + '/rviz', _files('rviz/*.rviz')),
     ],
     install_requires=['setuptools'],
     # The sweep's optional cluster backend: pip install flex_deploy_sim[dask].

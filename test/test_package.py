@@ -28,7 +28,7 @@ REQUIRED_EXEC_DEPENDS = [
 ]
 REQUIRED_TEST_DEPENDS = ['ament_flake8', 'python3-pytest']
 PACKAGE_SOURCES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', PKG, 'config',
-                   'README.md']
+                   'launch', 'rviz', 'README.md']
 BUILD_TIMEOUT = 600
 RUN_TIMEOUT = 120
 
@@ -187,12 +187,14 @@ def test_installed_scripts_use_installed_package(colcon_install, tmp_path):
 
 
 def test_share_files_installed(colcon_install):
-    """package.xml, the ament index marker and the config files are installed in share/."""
+    """package.xml, the ament index marker, config, launch and RViz files are in share/."""
     share = colcon_install / 'share' / PKG
     assert (share / 'package.xml').is_file()
     marker = colcon_install / 'share' / 'ament_index' / 'resource_index' / 'packages' / PKG
     assert marker.is_file()
     assert (share / 'config' / 'sim_node.yaml').is_file()
+    assert (share / 'launch' / 'flex_deploy_sim.launch.py').is_file()
+    assert (share / 'rviz' / 'flex_deploy_sim.rviz').is_file()
     for name in sorted(p.name for p in (ROOT / 'config').glob('*.yaml')):
         assert (share / 'config' / name).is_file(), name
     if (ROOT / 'config' / 'README.md').is_file():

@@ -34,7 +34,8 @@ LINT_KEYS = {'python3-flake8', 'python3-flake8-docstrings', 'python3-flake8-quot
 ROS_PACKAGES = {'ament_flake8', 'rclpy', 'builtin_interfaces', 'rcl_interfaces', 'std_msgs',
                 'geometry_msgs',
                 'sensor_msgs', 'nav_msgs', 'trajectory_msgs', 'visualization_msgs',
-                'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs', 'ament_index_python'}
+                'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs', 'ament_index_python',
+                'launch', 'launch_ros'}
 LOCAL = {'flex_deploy_sim', 'references', 'ros_harness', 'fault_harness', 'test_package',
          'recording_samples',
          'conftest'}
@@ -70,7 +71,8 @@ def test_every_import_is_declared_under_a_resolvable_key():
               for line in (ROOT / 'requirements.txt').read_text().splitlines()
               if '==' in line and not line.startswith('#')}
     assert PIP_ONLY <= pinned, f'not pinned in requirements.txt: {sorted(PIP_ONLY - pinned)}'
-    for name in sorted(_imports('flex_deploy_sim') - OPTIONAL - PIP_ONLY):
+    for name in sorted((_imports('flex_deploy_sim') | _imports('launch')) - OPTIONAL
+                       - PIP_ONLY):
         key = name if name in ROS_PACKAGES else ROSDEP_KEYS.get(name)
         assert key is not None, f'{name}: imported by the package, no rosdep key known'
         assert key in run, f'{name}: package.xml has no exec_depend {key}'
