@@ -134,6 +134,7 @@ def test_gif_and_mp4_are_written(movie, tmp_path, capsys):
     (['flying_spaghetti', '--scale', '5'], '--scale needs a hub and the scenario'),
     ([CASE, '--frames', '1'], '--frames must be in 2..5000, got 1'),
     ([CASE, '--scale', 'nan'], '--scale must be a finite number'),
+    ([CASE, '--out-suffix', '/missing/x.gif'], "the folder '{tmp}/out/missing' does not exist"),
     ([CASE, '--set', 'duration=1', '--frames', '2', '--out-suffix', '.avi'],
      'the suffix must be .gif or .mp4'),
 ])
@@ -148,4 +149,5 @@ def test_bad_input_is_one_line_and_exit_1(tmp_path, capsys, args, message):
         del argv[i:i + 2]
     assert cli.main(['animate', *argv, '--out', out]) == 1
     err = capsys.readouterr().err
-    assert err.startswith('error: ') and message in err and err.count('\n') == 1
+    assert err.startswith('error: ') and message.format(tmp=tmp_path) in err
+    assert err.count('\n') == 1

@@ -359,6 +359,16 @@ def _is_recording(source):
     return False
 
 
+def _check_output(out):
+    """Refuse ``--out`` before any work: a suffix other than .gif or .mp4, a missing folder."""
+    path = Path(out)
+    if path.suffix.lower() not in ('.gif', '.mp4'):
+        raise AnimateInputError(f'--out {out}: the suffix must be .gif or .mp4')
+    folder = path.parent if str(path.parent) else Path('.')
+    if not folder.is_dir():
+        raise AnimateInputError(f'--out {out}: the folder {str(folder)!r} does not exist')
+
+
 def _bounded(name, value, kind=int):
     low, high = LIMITS[name]
     if not low <= value <= high:
@@ -377,6 +387,7 @@ def _cmd_animate(args):
         if not (math.isfinite(args.scale) and 0.0 <= args.scale <= MAX_SCALE):
             raise AnimateInputError(f'--scale must be a finite number in [0, {MAX_SCALE:g}], '
                                     f'got {args.scale!r}')
+        _check_output(args.out)
         if _is_recording(args.source):
             if args.set:
                 raise AnimateInputError('--set applies to a scenario, not to a recording')
