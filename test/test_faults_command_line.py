@@ -1,4 +1,4 @@
-"""Parameters of the wrong type on the command line: exit 1, one clear line, no traceback.
+"""Bad command lines and environments: exit 1, one clear line, no traceback.
 
 Each executable runs as ``ros2 run`` would start it (``python -m flex_deploy_sim.ros.<m>``)
 with a ``--ros-args`` command line that rcl cannot parse (a list of mixed types) or that
@@ -39,7 +39,12 @@ RUNS = {
     'attitude_hold_mixed_list': ('attitude_hold', ['-p', 'a:=[a,1]'], [MIXED]),
     'attitude_hold_string_gain': ('attitude_hold', ['-p', 'kp:=abc'],
                                   ["parameter 'kp'", TYPE, "'DOUBLE'"]),
+    # ROS_DOMAIN_ID beyond Fast DDS's ports (RUN_ENV): refused before the middleware starts.
+    'sim_node_domain_233': ('sim_node', [], ['ROS_DOMAIN_ID=233 is out of range 0..232']),
+    'attitude_hold_domain_233': ('attitude_hold', [], ['ROS_DOMAIN_ID=233 is out of']),
 }
+RUN_ENV = {'sim_node_domain_233': {'ROS_DOMAIN_ID': 233},
+           'attitude_hold_domain_233': {'ROS_DOMAIN_ID': 233}}
 
 
 def _argv(module, args):
@@ -53,7 +58,8 @@ def ran():
     env = child_env(ROS_DOMAIN_ID=DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     with ThreadPoolExecutor(max_workers=3) as pool:
         futures = {name: pool.submit(run_cli, None, argv=_argv(module, args), timeout=120,
-                                     env=env)
+                                     env={**env, **{k: str(v) for k, v in
+                                                    RUN_ENV.get(name, {}).items()}})
                    for name, (module, args, _) in RUNS.items()}
         yield {name: future.result for name, future in futures.items()}
 

@@ -12,9 +12,13 @@ turn a command line that rcl cannot parse (``-p name:=[a, 1]``, a list of mixed 
 one line on stderr.
 """
 
+import os
 import signal
 import sys
 
+#: The largest ROS_DOMAIN_ID whose ports Fast DDS can compute (the ROS 2 docs' limit);
+#: beyond it the middleware fails at node creation with only its own log line.
+MAX_DOMAIN_ID = 232
 #: The signals that ask an executable to stop.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -61,6 +65,12 @@ def init_rclpy(program, args, context=None):
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.signals import SignalHandlerOptions
+    domain = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    if domain.isdigit() and int(domain) > MAX_DOMAIN_ID:
+        print(f'{program}: cannot start: ROS_DOMAIN_ID={domain} is out of range 0..'
+              f'{MAX_DOMAIN_ID} (rmw_fastrtps_cpp derives its UDP ports from it; 0 to 101 '
+              'are safe on Linux)', file=sys.stderr)
+        return False
     try:
         rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
