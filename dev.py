@@ -132,7 +132,8 @@ def main_job(venv_python, env):
 
     The simulation node on the default scenario (``config/sim_node.yaml``), as fast as
     possible, until the scenario's duration, recording everything to
-    ``runs/main_<time>.mcap``; then a summary of the recording.
+    ``runs/main_<time>.mcap``; then a summary of the recording and its animation,
+    ``runs/main_<time>.gif``.
     """
     scenario = 'case1_2bar_L1_iratio5'
     probe = subprocess.run(
@@ -160,8 +161,15 @@ def main_job(venv_python, env):
         say(f'sim_node failed with exit code {result.returncode}')
         return result.returncode
     say(f'sim_node finished in {wall:.1f} s wall ({duration / wall:.1f}x real time)')
-    return subprocess.run([str(venv_python), '-m', 'flex_deploy_sim', 'summary', str(path)],
+    code = subprocess.run([str(venv_python), '-m', 'flex_deploy_sim', 'summary', str(path)],
                           env=env, cwd=ROOT).returncode
+    if code != 0:
+        return code
+    movie = path.with_suffix('.gif')
+    say(f'drawing the recording into {movie} (deformation magnified 10 times)')
+    return subprocess.run([str(venv_python), '-m', 'flex_deploy_sim', 'animate', str(path),
+                           '--out', str(movie), '--scale', '10', '--size', '360',
+                           '--dpi', '72'], env=env, cwd=ROOT).returncode
 
 
 def run_tests(venv_python, env, extra):
