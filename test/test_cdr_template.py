@@ -143,7 +143,8 @@ def test_no_subscriber_and_no_recording_builds_nothing():
     obs = sim.step()
     out.publish_sample(obs, messages.seconds_to_ns(obs.t))
     assert len(pubs['poses'].sent) == 1
-    assert all(not p.sent for key, p in pubs.items() if key != 'poses')
+    assert len(pubs['markers'].sent) == 1                # latched: built for late joiners
+    assert all(not p.sent for key, p in pubs.items() if key not in ('poses', 'markers'))
     assert calls == []
     assert out.skipped['modal_amplitudes'] == 1 and out.skipped['poses'] == 0
     pubs['modal_amplitudes'].subscribers = 1

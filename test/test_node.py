@@ -201,6 +201,29 @@ def test_every_topic_with_types_frames_and_monotonic_clock(ros):
     assert stamps <= set(clocks)
 
 
+def test_a_late_viewer_gets_the_structure_of_a_finished_run(ros):
+    """~/markers is transient-local (depth 1): a subscriber that joins after the end gets it.
+
+    Nobody subscribes while the node runs and nothing is recorded; once the node has
+    reached its duration, a transient-local subscriber receives one MarkerArray at once,
+    the bytes of the last sample's (stamped at the end).
+    """
+    from rclpy.qos import DurabilityPolicy
+    from visualization_msgs.msg import MarkerArray
+    node = ros.sim_node(duration=1.0)
+    ros.spin_until(lambda: node.done)
+    stamp_ns, data = node.outputs.last['markers']
+    assert stamp_ns == node.clock_ns()
+    viewer = ros.add(rclpy.create_node(f'late_viewer_{os.getpid()}', context=ros.ctx))
+    got = []
+    viewer.create_subscription(
+        MarkerArray, '/sim_node/markers', got.append,
+        QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL), raw=True)
+    ros.spin_until(lambda: got)
+    ros.drain()
+    assert len(got) == 1 and bytes(got[0]) == bytes(data)
+
+
 def test_bad_parameters_refused_at_start_and_at_runtime(ros):
     """A bad value at start-up raises with the reason; at runtime it is refused."""
     with pytest.raises(NodeConfigError, match='publish_period'):

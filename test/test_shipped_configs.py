@@ -42,6 +42,9 @@ def test_rviz_config_shows_the_nodes_topics_in_its_world_frame():
         assert topic in published, f'{topic}: not a topic of sim_node'
         assert DISPLAY_TYPES[display['Class']] == published[topic], display['Name']
         shown[display['Class']] = topic
+        latched = topic.rsplit('/', 1)[-1] in outputs.LATCHED
+        assert display['Topic']['Durability Policy'] == (
+            'Transient Local' if latched else 'Volatile'), topic
     assert set(shown) == set(DISPLAY_TYPES)
 
 

@@ -67,6 +67,17 @@ QOS_DEPTH = 10
 #: The QoS profile of every topic, published and subscribed (as the recorder takes it).
 TOPIC_QOS = qos_dict(depth=QOS_DEPTH, reliability='reliable', durability='volatile',
                      history='keep_last')
+#: Sample topics kept for late joiners: published transient-local with depth 1 and built
+#: with every sample, subscribed or not, so that a viewer that joins late (also while the
+#: node is paused, failed or finished) gets the current structure at once.
+LATCHED = ('markers',)
+LATCHED_QOS = qos_dict(depth=1, reliability='reliable', durability='transient_local',
+                       history='keep_last')
+
+
+def topic_qos(key):
+    """Return the QoS profile dict of topic ``key`` (``LATCHED_QOS`` or ``TOPIC_QOS``)."""
+    return LATCHED_QOS if key in LATCHED else TOPIC_QOS
 
 
 def resolve_name(name, node_name=NODE_NAME, namespace='/'):
@@ -253,7 +264,7 @@ class Outputs:
         self.has_hub = bool(model.has_hub)
         if recorder is not None:
             for key in list(STATE_TOPICS) + list(COMMAND_TOPICS) + list(EVENT_TOPICS):
-                recorder.add_topic(self.names[key], topic_type(key), TOPIC_QOS)
+                recorder.add_topic(self.names[key], topic_type(key), topic_qos(key))
 
     # -- the one path every message takes
 
@@ -284,12 +295,12 @@ class Outputs:
         return data
 
     def wanted(self, key):
-        """Return True if a message of ``key`` is needed: recorded, or someone subscribes.
+        """Return True if a message of ``key`` is needed: recorded, latched, or subscribed.
 
         Without a publisher for ``key`` (a batch recording, a test reading :attr:`last`) it
         is always built.
         """
-        if self.recorder is not None and self.recording_error is None:
+        if key in LATCHED or (self.recorder is not None and self.recording_error is None):
             return True
         publisher = self.publishers.get(key)
         return publisher is None or publisher.get_subscription_count() > 0

@@ -41,7 +41,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.logging import get_logger
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import SetBool, Trigger
 
 from flex_deploy_sim import jit
@@ -140,9 +140,11 @@ class SimNode(Node):
         names = out_mod.topic_names(resolve=self.resolve_topic_name)
         qos = QoSProfile(depth=out_mod.QOS_DEPTH)
         publishers = {}
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         for key, (rel, _) in {**out_mod.STATE_TOPICS, **out_mod.EVENT_TOPICS}.items():
             msg_class = message_class(out_mod.topic_type(key))
-            publishers[key] = self.create_publisher(msg_class, rel, qos)
+            publishers[key] = self.create_publisher(
+                msg_class, rel, latched if key in out_mod.LATCHED else qos)
         recorder = self._open_recorder() if cfg['record_path'] else None
         self.outputs = out_mod.Outputs(
             self.sim, cfg['frame_id'], cfg['hub_frame_id'], names=names,
