@@ -20,6 +20,9 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <!-- tf2_msgs: /tf is published with it where installed (the Python wheels lack it; the
+       recordings carry /tf either way, encoded by ros/tf_frames.py) -->
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

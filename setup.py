@@ -23,6 +23,9 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
+    # Interface definitions the recorder needs and the ROS 2 wheels lack (tf2_msgs).
+    package_data={package_name: ['recording/vendored/README.md',
+                                 'recording/vendored/share/tf2_msgs/msg/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -36,6 +36,8 @@ ROOT = Path(__file__).resolve().parent.parent
 # Domains 10..99 belong to the node tests (the recorder/replay tests use 100 and up).
 DOMAIN_ID = 10 + 3 + os.getpid() % 40
 SCENARIO = 'case1_2bar_L1_iratio5'
+#: RIHS01 hash of tf2_msgs/msg/TFMessage on Jazzy (``ros2 topic info --verbose /tf``).
+TF_HASH = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'
 SMALL = ['bars[0].elements=1', 'bars[1].elements=1', 'solver.dt=0.5', 'duration=30']
 DT = 0.5
 TIMEOUT = 60.0          # generous deadline of every wait [wall s]
@@ -524,7 +526,12 @@ def test_recording_round_trip(ros, tmp_path):
 
     recorded = {key: [] for key in names}
     by_topic = {topic: key for key, topic in names.items()}
+    tf_stamps = []                      # /tf: no tf2_msgs here (test_tf.py decodes it)
+    assert channels['/tf'].metadata['topic_type_hash'] == TF_HASH
     for topic, msg_type, log_ns, data, _ in read_messages(path):
+        if topic == '/tf':
+            tf_stamps.append(log_ns)
+            continue
         key = by_topic[topic]
         recorded[key].append((log_ns, deserialize_message(data, _msg_class(msg_type))))
     for key in outputs.STATE_TOPICS:
@@ -539,7 +546,7 @@ def test_recording_round_trip(ros, tmp_path):
                 assert log_ns == stamp, key
     # The samples without a header share the stamps of the sample topics.
     assert ([t for t, _ in recorded['modal_amplitudes']]
-            == [t for t, _ in recorded['joint_states']])
+            == [t for t, _ in recorded['joint_states']] == tf_stamps)
     assert [m.position[0] for _, m in recorded['targets']] == [0.2]
     assert [list(m.data) for _, m in recorded['array']] == [[1.0, 2.0]]
     assert recorded['targets'][0][0] >= messages.seconds_to_ns(2.0)

@@ -194,6 +194,9 @@ def test_share_files_installed(colcon_install):
     assert marker.is_file()
     assert (share / 'config' / 'sim_node.yaml').is_file()
     assert (share / 'launch' / 'flex_deploy_sim.launch.py').is_file()
+    vendored = list(colcon_install.glob(
+        f'lib/python*/site-packages/{PKG}/recording/vendored/share/tf2_msgs/msg/TFMessage.*'))
+    assert sorted(p.name for p in vendored) == ['TFMessage.json', 'TFMessage.msg']
     assert (share / 'rviz' / 'flex_deploy_sim.rviz').is_file()
     for name in sorted(p.name for p in (ROOT / 'config').glob('*.yaml')):
         assert (share / 'config' / name).is_file(), name

@@ -35,8 +35,8 @@ def test_rviz_config_shows_the_nodes_topics_in_its_world_frame():
                  for name, msg_type in outputs.STATE_TOPICS.values()}
     shown = {}
     for display in manager['Displays']:
-        if 'Topic' not in display:
-            assert display['Class'] == 'rviz_default_plugins/Grid'
+        if 'Topic' not in display:            # the grid, and TF (which reads /tf itself)
+            assert display['Class'] in ('rviz_default_plugins/Grid', 'rviz_default_plugins/TF')
             continue
         topic = display['Topic']['Value']
         assert topic in published, f'{topic}: not a topic of sim_node'

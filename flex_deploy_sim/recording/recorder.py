@@ -111,11 +111,19 @@ _NS_PER_S = 1_000_000_000
 
 # --------------------------------------------------------------------------- message types
 
+#: Interface definitions the ROS 2 wheels lack (``tf2_msgs/msg/TFMessage``), searched last.
+VENDORED_PREFIX = str(Path(__file__).resolve().parent / 'vendored')
+
+
 def _search_prefixes():
-    """Return the install prefixes searched for ``share/<pkg>``: AMENT_PREFIX_PATH, sys.prefix."""
+    """Return the prefixes searched for ``share/<pkg>``: AMENT_PREFIX_PATH, sys.prefix, ours.
+
+    The last, ``VENDORED_PREFIX``, holds what the wheels do not ship (its README.md).
+    """
     prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     if sys.prefix not in prefixes:
         prefixes.append(sys.prefix)
+    prefixes.append(VENDORED_PREFIX)
     return tuple(prefixes)
 
 

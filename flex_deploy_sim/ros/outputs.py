@@ -32,6 +32,7 @@ from flex_deploy_sim.fem.model import RigidPose
 from flex_deploy_sim.fem.modes import compute_modes, modal_amplitudes
 from flex_deploy_sim.recording.recorder import DEFAULT_FLUSH_PERIOD, McapRecorder, qos_dict
 from flex_deploy_sim.ros import messages
+from flex_deploy_sim.ros import tf_frames
 from flex_deploy_sim.ros.cdr_template import TemplateCache
 
 NODE_NAME = 'sim_node'
@@ -262,9 +263,12 @@ class Outputs:
         self.hub_size = 0.1 * total_length
         self.line_width = 0.005 * total_length
         self.has_hub = bool(model.has_hub)
+        self.bar_names = tuple(bar.name for bar in sim.scenario.bars)
+        self.names.setdefault('tf', tf_frames.TF_TOPIC)
         if recorder is not None:
             for key in list(STATE_TOPICS) + list(COMMAND_TOPICS) + list(EVENT_TOPICS):
                 recorder.add_topic(self.names[key], topic_type(key), topic_qos(key))
+            recorder.add_topic(self.names['tf'], tf_frames.TF_TYPE, TOPIC_QOS)
 
     # -- the one path every message takes
 
@@ -303,6 +307,8 @@ class Outputs:
         if key in LATCHED or (self.recorder is not None and self.recording_error is None):
             return True
         publisher = self.publishers.get(key)
+        if key == 'tf' and publisher is None:
+            return False                # no tf2_msgs to publish it with: recorded only
         return publisher is None or publisher.get_subscription_count() > 0
 
     def _record(self, topic, data, ns):
@@ -357,6 +363,10 @@ class Outputs:
             if self.has_hub:
                 values.update(hub)
             self.emit_values('markers', self._markers, values, ns)
+        if self.wanted('tf'):
+            self._send('tf', tf_frames.encode_tf_message(tf_frames.sample_transforms(
+                view, ns, self.frame_id, self.hub_frame_id, self.bar_names, self.bar_slices,
+                self.has_hub, self.mean_motion, obs.t)), ns)
 
     # -- the sample messages from their values (``emit_values``)
 

@@ -62,6 +62,7 @@ from flex_deploy_sim.ros.node_publishing import SamplePublisher
 from flex_deploy_sim.ros.node_stepping import flush_recording, SteppingLoop
 from flex_deploy_sim.ros.replay import message_class
 from flex_deploy_sim.ros.stop_signals import init_rclpy, StopSignals
+from flex_deploy_sim.ros.tf_frames import tf_message_class, TF_TOPIC
 from flex_deploy_sim.simulation import Simulation
 
 # What other modules import from here (tests, bench, the console script).
@@ -145,6 +146,9 @@ class SimNode(Node):
             msg_class = message_class(out_mod.topic_type(key))
             publishers[key] = self.create_publisher(
                 msg_class, rel, latched if key in out_mod.LATCHED else qos)
+        tf_class = tf_message_class()            # None without tf2_msgs: /tf is recorded only
+        if tf_class is not None:
+            publishers['tf'] = self.create_publisher(tf_class, TF_TOPIC, qos)
         recorder = self._open_recorder() if cfg['record_path'] else None
         self.outputs = out_mod.Outputs(
             self.sim, cfg['frame_id'], cfg['hub_frame_id'], names=names,

@@ -1,0 +1,95 @@
+"""The transforms of a sample on ``/tf`` (``tf2_msgs/msg/TFMessage``), encoded without tf2_msgs.
+
+Each sample gives one ``TFMessage`` whose transforms are stamped with the sample's time, all
+with the world frame (``frame_id``: N, or the orbit frame O in orbit) as parent:
+
+- ``hub_frame_id`` (B): the hub pose (with a hub);
+- ``<bar>_root`` and ``<bar>_tip`` for every bar (its name in the scenario): the pose of the
+  cross-section frame S of the bar's first and last node, as ``~/bars/poses`` carries them;
+- in orbit, ``inertial`` (N), which shares O's origin and is turned by ``dcm_ON = Rz(n t)``
+  (``messages.world_view``).
+
+The Python wheels of ROS 2 ship no ``tf2_msgs``, so the message is encoded here as CDR
+(XCDR1, little endian: the encapsulation header, the sequence length, then each
+``geometry_msgs/TransformStamped``: stamp, two strings, and seven float64 aligned to 8 bytes
+from the payload's start), which any reader of the recording decodes with the schema the
+recorder writes (``recording/vendored``). ``tf_message_class`` is the installed class, or
+None: a node publishes ``/tf`` only where tf2_msgs is installed, and records it always.
+"""
+
+import struct
+
+import numpy as np
+
+from flex_deploy_sim.fem.rotations import quat_from_dcm
+
+TF_TOPIC = '/tf'
+TF_TYPE = 'tf2_msgs/msg/TFMessage'
+INERTIAL_FRAME = 'inertial'
+_ENCAPSULATION = b'\x00\x01\x00\x00'
+
+
+def tf_message_class():
+    """Return ``tf2_msgs.msg.TFMessage``, or None where tf2_msgs is not installed."""
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        return None
+    return TFMessage
+
+
+def encode_tf_message(transforms):
+    """Return the CDR bytes of a ``TFMessage`` holding ``transforms`` (module docstring).
+
+    ``transforms``: ``[(sec, nanosec, parent frame, child frame, translation (3,),
+    rotation [x, y, z, w] (4,))]``.
+    """
+    out = bytearray(_ENCAPSULATION)
+
+    def align(n):
+        out.extend(bytes(-(len(out) - len(_ENCAPSULATION)) % n))
+
+    def string(text):
+        data = text.encode('utf-8') + b'\x00'
+        align(4)
+        out.extend(struct.pack('<I', len(data)))
+        out.extend(data)
+
+    align(4)
+    out.extend(struct.pack('<I', len(transforms)))
+    for sec, nanosec, parent, child, translation, rotation in transforms:
+        align(4)
+        out.extend(struct.pack('<iI', int(sec), int(nanosec)))
+        string(parent)
+        string(child)
+        align(8)
+        out.extend(struct.pack('<7d', *(float(v) for v in translation),
+                               *(float(v) for v in rotation)))
+    return bytes(out)
+
+
+def sample_transforms(view, ns, frame_id, hub_frame_id, bar_names, bar_slices, has_hub,
+                      mean_motion=None, t=0.0):
+    """Return the transforms (``encode_tf_message``'s list) of a sample (module docstring).
+
+    ``view``: the sample's ``messages.WorldView``; ``ns``: its stamp [ns]; ``bar_slices``:
+    each bar's rows in ``view.node_positions_W``; ``mean_motion`` [rad/s] and ``t`` [s]:
+    the orbit's n and the sample's time, for the ``inertial`` frame (None without an orbit).
+    """
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    out = []
+    if has_hub:
+        out.append((sec, nanosec, frame_id, hub_frame_id, view.hub_position_W,
+                    view.hub_quat_WB))
+    nodes = np.asarray(view.node_positions_W, dtype=float)
+    quats = np.asarray(view.node_quats_WS, dtype=float)
+    for name, rows in zip(bar_names, bar_slices):
+        first, last = rows.start, rows.stop - 1
+        out.append((sec, nanosec, frame_id, f'{name}_root', nodes[first], quats[first]))
+        out.append((sec, nanosec, frame_id, f'{name}_tip', nodes[last], quats[last]))
+    if mean_motion:
+        c, s = np.cos(mean_motion * t), np.sin(mean_motion * t)
+        dcm_ON = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        out.append((sec, nanosec, frame_id, INERTIAL_FRAME, np.zeros(3),
+                    quat_from_dcm(dcm_ON)))
+    return out
