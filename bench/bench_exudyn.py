@@ -455,8 +455,8 @@ def matched_accuracy(exu_spin, exu_case, end_spin, end_case, times):
     """Print, for each Exudyn run, our cheapest run that is at least as accurate.
 
     Errors are against our converged reference (16 elements per bar; the refinement study
-    of README "Verification" shows 8 and 16 agree to 5 digits): the spin-up's tip peak, and
-    the larger of the Case 1 hub-angle errors at the sampled times. Ours run each of
+    of docs/physics.md, "Verification", shows 8 and 16 agree to 5 digits): the spin-up's tip
+    peak, and the larger of the Case 1 hub-angle errors at the sampled times. Ours run each of
     ``MODES`` on 1 to 8 elements per bar (the best of ``REPEATS`` runs each).
     """
     print()

@@ -1,4 +1,4 @@
-"""Import boundaries between the package's layers (README, "Layout").
+"""Import boundaries between the package's layers (docs/architecture.md, "Layout").
 
 Every module of ``flex_deploy_sim`` belongs to one layer, named by its subpackage (or, for a
 top-level module, by its own name). A layer may import only the layers listed for it in
@@ -87,7 +87,8 @@ def violations(root):
         layer = _module_layer(path, root)
         where = f'{PACKAGE}/{path.relative_to(root)}'
         if layer is None:
-            found.append(f'{where}: belongs to no layer (add it to LAYER_OF and the README)')
+            found.append(f'{where}: belongs to no layer (add it to LAYER_OF and '
+                         'docs/architecture.md)')
             continue
         for line, name in _imports(path):
             parts = name.split('.')
@@ -158,4 +159,4 @@ def test_a_deliberate_violation_fails(package_copy, layer_dir, source, expected)
 def test_a_module_outside_every_layer_fails(package_copy):
     (package_copy / 'stray.py').write_text('"""A module in no layer."""\n')
     assert violations(package_copy) == [f'{PACKAGE}/stray.py: belongs to no layer (add it '
-                                        'to LAYER_OF and the README)']
+                                        'to LAYER_OF and docs/architecture.md)']

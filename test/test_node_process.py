@@ -23,7 +23,8 @@ from test_package import _ros2_run_resolve, _run_env, colcon_build, PKG
 
 DOMAIN_ID = 10 + 47 + os.getpid() % 40       # 57..96: apart from test_node.py's 13..52
 # Discovery across processes takes up to 20 s; and the first start of a freshly installed copy
-# compiles the numba kernels into its own cache (50 s to 80 s on the project's machine, README).
+# compiles the numba kernels into its own cache (50 s to 80 s on the project's machine,
+# docs/performance.md).
 DISCOVERY_TIMEOUT = 300.0
 
 

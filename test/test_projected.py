@@ -4,8 +4,8 @@ References: a basis spanning every free dof must give the full model to the Newt
 (the projection is then the identity); bars 1e4 times stiffer (the rigid-body limit) must
 give the full model's hub motion with any basis that holds the rigid mode; the reduced
 residual must vanish at every converged step; with no load the angular momentum about the
-hub axis is what the basis's rigid mode balances (measured, bounded here and stated in the
-README).
+hub axis is what the basis's rigid mode balances (measured, bounded here and stated in
+docs/physics.md).
 """
 
 import json
@@ -196,7 +196,7 @@ def _momentum_drift(overrides):
 def test_momentum_with_no_load():
     """No load, a hub spin of 0.05 rad/s (0.1 rad in 2 s), the midpoint scheme.
 
-    Measured (README, Part I): full model 7e-14 of L_z; body frame 7.1e-8 (5 modes) and
+    Measured (docs/physics.md, Part I): full model 7e-14 of L_z; body frame 7.1e-8 (5 modes) and
     1.6e-13 (9 vectors with derivatives): the rigid mode at every iterate is an exact
     rotation, whose projected equation is the moment balance about the hub axis, to the
     Newton tolerance; inertial frame 1.6: the fixed rigid mode is the rotation of the

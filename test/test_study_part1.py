@@ -3,7 +3,7 @@
 The quick study (two cases of 1 s: the report's mesh at M0, and M0/10 on 4 elements) must
 write every figure, every run's CSV, the table and the findings; its numbers must be those of
 the runs it wrote (the table is recomputed here from the CSVs), and the bases that follow
-the full model in the README must do so here too (stated bounds, measured values in the
+the full model in docs/physics.md must do so here too (stated bounds, measured values in the
 comments).
 """
 

@@ -265,7 +265,7 @@ def test_each_finding_has_the_full_studys_verdict(quick):
 
 
 def test_verdict_summary(quick):
-    """The headline verdicts of the full study (README): which findings hold where."""
+    """The headline verdicts of the full study (docs/physics.md): which findings hold where."""
     _, _, findings, _ = quick
     count = {(fid, rd): sum(v.holds for v in vs if v.reading == rd)
              for fid, _, _, vs in findings for rd in {v.reading for v in vs}}

@@ -8,7 +8,7 @@ check that both agree to round-off); so do the two difference tangents, ``tangen
 the unperturbed strains wherever a perturbation leaves them unchanged. Why: at the sizes
 of this package the numpy versions spend most of their time in per-call overhead (about 20
 array operations per call); compiled loops cut the element work of a step by about an order
-of magnitude (README, "Performance").
+of magnitude (docs/performance.md, "Performance").
 
 Importing this module raises ImportError when numba is not installed; ``beam`` then keeps
 the numpy path (as it does when ``FLEX_DEPLOY_SIM_NO_JIT=1`` is set).

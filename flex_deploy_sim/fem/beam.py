@@ -345,7 +345,7 @@ def closed_form_tangent(ref, x, R):
     bent 8-element beam, the error falling with the element length squared
     (``test_closed_form_tangent.py``).
     Newton converges with it in as many iterations as with the difference tangent on the
-    bundled cases (README, "Performance"), for a tenth of the work. Compiled kernel
+    bundled cases (docs/performance.md, "Performance"), for a tenth of the work. Compiled kernel
     (``_kernels.closed_form_tangent``) when numba is installed, else numpy.
     """
     if _kernels is None:

@@ -32,7 +32,7 @@ The frame of the basis (``reduced.frame``):
     such a basis is the rotation of the configuration it was computed at, so after the hub
     turns by ``psi`` the basis holds the rigid rotation only to first order: moving along it
     stretches the beam by about ``psi^2 / 2`` of its length, and the axial force of that
-    stretch (``EA psi^2 / 2``) loads the reduced equations (README, Part I).
+    stretch (``EA psi^2 / 2``) loads the reduced equations (docs/physics.md, Part I).
 ``body``
     The vectors turn with the structure: each node's translation and rotation blocks are
     multiplied by ``R_fit``, the rotation about the hub that best fits the nodes' current

@@ -20,7 +20,7 @@ runtime; a bad value is refused with the reason.
 The controller is event-driven: it runs once per odometry sample, on the simulator's sim time
 (``use_sim_time`` defaults to true here, so its clock follows ``/clock``). The simulator applies
 a wrench from the first solver step after it arrives, and holds it (zero-order hold): the loop
-therefore has at least one sample of delay (README, "Attitude hold").
+therefore has at least one sample of delay (docs/reference.md, "Attitude hold").
 """
 
 import math

@@ -4,7 +4,7 @@
 (``~/events``: ``reset``) of an MCAP recording, in time order; ``CommandReplay`` hands out
 those that are due at the published clock. The node applies a due command before the step
 that starts at its recorded time, and a reset at the clock it happened, so the same scenario,
-parameters and recording give the same steps (README, "re-simulation"). A recording of
+parameters and recording give the same steps (docs/reference.md, "re-simulation"). A recording of
 another scenario (its ``scenario`` metadata differs from the node's) is refused.
 """
 

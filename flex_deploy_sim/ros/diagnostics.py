@@ -1,4 +1,4 @@
-"""The diagnostic status of ``sim_node`` on ``/diagnostics`` (README, "Topics").
+"""The diagnostic status of ``sim_node`` on ``/diagnostics`` (docs/reference.md, "Topics").
 
 One status, named ``'<node name>: solver'`` (the diagnostic_updater convention, so that two
 simulators in a graph are told apart), published at its own rate: with a sample when

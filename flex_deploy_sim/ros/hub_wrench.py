@@ -19,7 +19,7 @@ recorded commands, so a re-simulation repeats it.
 with that sample's time (or later) has arrived before it steps on (at most
 ``lockstep_timeout`` wall seconds, then it steps on with a WARN). A controller that answers
 every odometry sample then closes the loop with exactly one sample of delay, however fast
-the node runs (README, "Attitude hold").
+the node runs (docs/reference.md, "Attitude hold").
 """
 
 import dataclasses

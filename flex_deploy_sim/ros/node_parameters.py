@@ -1,10 +1,11 @@
 """The parameters of ``sim_node``: what each one is, declaring them, checking their values.
 
 ``PARAMETERS`` lists every parameter once (default, ROS type, description, range, read-only;
-README, "Parameters"). ``declare_parameters`` declares them on the node and returns their
-checked start values; ``checked_updates`` checks a runtime ``set_parameters`` request the
-same way (``SimNode`` then hands the accepted values to the parts they concern). A bad value
-raises ``NodeConfigError`` naming the parameter, the value and what is allowed.
+docs/reference.md, "Parameters"). ``declare_parameters`` declares them on the node and
+returns their checked start values; ``checked_updates`` checks a runtime ``set_parameters``
+request the same way (``SimNode`` then hands the accepted values to the parts they
+concern). A bad value raises ``NodeConfigError`` naming the parameter, the value and what
+is allowed.
 """
 
 import dataclasses

@@ -16,7 +16,7 @@ bytes. A sample topic whose publisher has no subscriber is skipped when nothing 
 
 Topic names are the node's, resolved for a node ``sim_node`` in namespace ``/`` unless told
 otherwise (``~/joint_states`` is ``/sim_node/joint_states``). QoS of every topic: reliable,
-volatile, keep last 10 (see README, "ROS interface").
+volatile, keep last 10 (see docs/reference.md, "ROS interface").
 """
 
 from types import SimpleNamespace

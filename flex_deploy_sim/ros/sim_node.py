@@ -5,7 +5,7 @@ same entry point from the venv). The node wraps the ``Simulation`` façade and a
 the physics: a steady-clock timer advances whole solver steps at the requested real-time
 factor, hinge commands replace the hinge schedules through ``HingeCommander``, and
 :class:`flex_deploy_sim.ros.outputs.Outputs` builds, serializes, publishes and records every
-message. Topics, parameters and services are listed in the README ("ROS interface").
+message. Topics, parameters and services are listed in docs/reference.md.
 
 Time: the published clock is ``offset + sim time`` [ns]; the offset grows at every reset so
 ``/clock`` never goes back. Every header stamp and every recorded ``log_time`` is that clock.

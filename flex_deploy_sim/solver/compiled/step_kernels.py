@@ -9,7 +9,7 @@ the residual test with the round-off rules, and the safeguarded modified Newton 
 Python modules, line for line (their docstrings explain them); ``test_fast_step.py``
 checks that both paths give the same steps to round-off. Why: in Python every residual
 evaluation costs some 60 numpy calls (0.3 ms) and every tangent about 1 ms of overhead;
-compiled, a step of the bundled cases takes about a tenth of a millisecond (README,
+compiled, a step of the bundled cases takes about a tenth of a millisecond (docs/performance.md,
 "Performance").
 
 The reduced tangent is stored and factorised as a band matrix (LU with partial pivoting,
