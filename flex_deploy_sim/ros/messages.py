@@ -75,6 +75,12 @@ class WorldView:
     node_quats_WS: np.ndarray
 
 
+def orbit_dcm_ON(mean_motion, t):
+    """Return ``dcm_ON = Rz(n t)`` (N components to the orbit frame O's) at time ``t`` [s]."""
+    c, s = math.cos(mean_motion * t), math.sin(mean_motion * t)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def world_view(obs, mean_motion=None):
     """Return the ``WorldView`` of ``obs``: in N, or in the orbit frame O when in orbit.
 
@@ -89,8 +95,7 @@ def world_view(obs, mean_motion=None):
         return WorldView(obs.hub_position_N, obs.hub_quat_NB, dcm_NB.T @ v_N, obs.omega_BN_B,
                          obs.node_positions_N, obs.node_quats_NS)
     n = float(mean_motion)
-    c, s = math.cos(n * obs.t), math.sin(n * obs.t)
-    dcm_ON = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    dcm_ON = orbit_dcm_ON(n, obs.t)
     omega_ON_N = np.array([0.0, 0.0, n])
     r_N = np.asarray(obs.hub_position_N, dtype=float)
     v_rel_B = dcm_NB.T @ (v_N - np.cross(omega_ON_N, r_N))

@@ -22,6 +22,7 @@ import struct
 import numpy as np
 
 from flex_deploy_sim.fem.rotations import quat_from_dcm
+from flex_deploy_sim.ros.messages import orbit_dcm_ON
 
 TF_TOPIC = '/tf'
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
@@ -88,8 +89,6 @@ def sample_transforms(view, ns, frame_id, hub_frame_id, bar_names, bar_slices, h
         out.append((sec, nanosec, frame_id, f'{name}_root', nodes[first], quats[first]))
         out.append((sec, nanosec, frame_id, f'{name}_tip', nodes[last], quats[last]))
     if mean_motion:
-        c, s = np.cos(mean_motion * t), np.sin(mean_motion * t)
-        dcm_ON = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
         out.append((sec, nanosec, frame_id, INERTIAL_FRAME, np.zeros(3),
-                    quat_from_dcm(dcm_ON)))
+                    quat_from_dcm(orbit_dcm_ON(mean_motion, t))))
     return out
