@@ -12,6 +12,8 @@ from concurrent.futures import ThreadPoolExecutor
 import math
 import os
 from pathlib import Path
+import stat
+import sys
 
 from fault_harness import child_env, run_cli
 import numpy as np
@@ -87,6 +89,18 @@ def _as_nobody():
         os.setuid(65534)
 
 
+def _others_can_enter(path):
+    """Return True if every folder above ``path`` lets other users through (o+x)."""
+    return all(d.stat().st_mode & stat.S_IXOTH for d in Path(path).resolve().parents)
+
+
+#: The read-only case needs a child that is not root (root writes anywhere); dropped to
+#: nobody, it must still reach the interpreter and this checkout. A checkout under a folder
+#: only its owner may enter (``mktemp -d`` gives 0o700) cannot be run that way.
+NOBODY_CAN_RUN = os.geteuid() != 0 or (_others_can_enter(sys.executable)
+                                       and _others_can_enter(__file__))
+
+
 @pytest.fixture(scope='module')
 def ran():
     """Start every command of RUNS at once; return name -> a function giving its Finished."""
@@ -102,9 +116,11 @@ def ran():
     pool = ThreadPoolExecutor(max_workers=3)
     futures = {name: pool.submit(run_cli, [a.format(work=WORK) for a in args], timeout=60)
                for name, (args, _) in RUNS.items()}
-    futures['readonly'] = pool.submit(
-        run_cli, ['study', 'part1', '--quick', '--out', f'{WORK}/readonly/out'], timeout=60,
-        preexec_fn=_as_nobody, cwd='/tmp', env=child_env(FLEX_DEPLOY_SIM_NO_JIT='1'))
+    if NOBODY_CAN_RUN:
+        futures['readonly'] = pool.submit(
+            run_cli, ['study', 'part1', '--quick', '--out', f'{WORK}/readonly/out'],
+            timeout=60, preexec_fn=_as_nobody, cwd='/tmp',
+            env=child_env(FLEX_DEPLOY_SIM_NO_JIT='1'))
     yield {name: f.result for name, f in futures.items()}
     pool.shutdown(wait=True)
     os.chmod(WORK / 'readonly', 0o755)
@@ -123,9 +139,28 @@ def test_fault_fails_cleanly_naming_the_culprit(ran, name):
     ran[name]().assert_clean(1, *needles)
 
 
+@pytest.mark.skipif(not NOBODY_CAN_RUN, reason='root, in a checkout other users cannot '
+                    'enter: no unprivileged child can run it (the in-process test below runs)')
 def test_read_only_output_folder_is_refused_before_the_study_runs(ran):
     """``study part1 --out`` in a folder nobody may write: one line naming it and the reason."""
     ran['readonly']().assert_clean(1, f'{WORK}/readonly/out', 'Permission denied')
+
+
+def test_an_output_folder_that_refuses_a_file_is_one_line(tmp_path, monkeypatch, capsys):
+    """In process: the folder's probe file is refused (EACCES): exit 1, folder and reason."""
+    import errno
+    import tempfile
+
+    from flex_deploy_sim.studies.cli import main
+
+    def refused(*args, **kwargs):
+        raise PermissionError(errno.EACCES, 'Permission denied', str(tmp_path / 'out'))
+
+    monkeypatch.setattr(tempfile, 'mkstemp', refused)
+    assert main(['study', 'part1', '--quick', '--out', str(tmp_path / 'out')]) == 1
+    err = capsys.readouterr().err
+    assert err == (f"error: cannot write into the --out folder '{tmp_path / 'out'}': "
+                   'Permission denied\n')
 
 
 # ----------------------------------------------------------------------------------------------
