@@ -27,7 +27,7 @@ def make_stepper(model, scenario):
 
 def default_inputs(scenario):
     """Return the schedules the scenario prescribes (``Inputs``)."""
-    hinges = tuple(b.connection.schedule for b in scenario.bars[1:])
+    hinges = tuple(scenario.bars[k].connection.schedule for k in scenario.hinge_bars)
     hub = None
     if scenario.hub is not None and scenario.hub.rotation_mode == 'prescribed':
         hub = scenario.hub.rotation_schedule

@@ -119,6 +119,8 @@ def slave_maps(model, inputs, t):
     for k, h in enumerate(model.hinges):
         p = h.outer_root
         Q[p] = exp_so3(h.axis_S * (h.offset + th[k]))
+        if h.Q_pre is not None:
+            Q[p] = h.Q_pre @ Q[p]
         WQ[p] = th_d[k] * h.axis_S
         AQ[p] = th_dd[k] * h.axis_S
     zeros = np.zeros((P, 3))

@@ -16,7 +16,11 @@ Every physical node ``p`` is attached to a *master* node ``m`` (possibly itself)
 - the root of bar k+1 hinged to the tip of bar k (seed Part II eqs. 3.17 to 3.25, in their
   finite-rotation form): ``d = 0``, ``Q(t) = exp((offset + theta_k(t)) skew(a_k))`` with the
   axis ``a_k`` in the inner bar's tip section frame. The constraint holds exactly at position
-  level, so the hinge angle error is round-off;
+  level, so the hinge angle error is round-off. A bar hinged to another node of any earlier
+  bar is the same map onto that node;
+- the root of a bar clamped to the hub at ``point_B`` (any bar of a tree): as bar 1's; a bar
+  hinged to the hub at ``point_B``: ``d = point_B``, ``Q(t) = dcm_BS exp((offset +
+  theta(t)) skew(a_S))`` with ``a_S = dcm_BS^T a_B``;
 - in the rigid-bar model every bar node is attached to the hub with ``d_p(t)``, ``Q_p(t)``
   given by the rigid chain at the current hinge angles.
 
@@ -35,6 +39,7 @@ import scipy.sparse as sp
 from flex_deploy_sim.errors import ScenarioError
 from flex_deploy_sim.fem import beam
 from flex_deploy_sim.fem.rotations import cross, exp_so3, exp_so3_one
+from flex_deploy_sim.scenario.loader import Hinge
 
 
 E1 = np.array([1.0, 0.0, 0.0])
@@ -42,17 +47,24 @@ E1 = np.array([1.0, 0.0, 0.0])
 
 @dataclass(frozen=True)
 class HingeDef:
-    """One prescribed hinge between bar ``k`` (inner) and bar ``k + 1`` (outer).
+    """One prescribed hinge: the root of bar ``bar`` on a node of its parent (bar or hub).
 
     Attributes:
-        index: hinge number k (0-based); it joins bar k and bar k + 1.
+        index: hinge number (0-based), in the order of the bars; in a chain hinge k joins
+            bar k and bar k + 1.
         name: hinge name, the outer bar's name followed by ``_hinge`` (``bar2_hinge``).
-        inner_tip: physical node index of the inner bar's tip.
+        inner_tip: physical node index the hinge sits on: the parent bar's node (its tip in
+            a chain), or 0 (the hub).
         outer_root: physical node index of the outer bar's root.
-        axis_S: unit hinge axis in the inner bar's tip section frame, shape (3,).
+        axis_S: unit hinge axis in the section frame it turns (the parent's at that node; a
+            hub hinge's ``dcm_BS^T axis_B``), shape (3,).
         offset: rotation about the axis at hinge angle 0 [rad].
         limits: (lower, upper) hinge angle limits [rad].
-        outer_nodes: indices of every physical node beyond the hinge (outer side).
+        outer_nodes: indices of every physical node beyond the hinge (the outer bar and
+            every bar it carries).
+        bar: the outer bar's index; parent_bar: the parent bar's index, -1 for the hub.
+        Q_pre: a hub hinge's root section frame at angle 0, ``dcm_BS`` (3, 3); None on a
+            bar.
     """
 
     index: int
@@ -63,6 +75,14 @@ class HingeDef:
     offset: float
     limits: tuple
     outer_nodes: np.ndarray
+    bar: int = 0
+    parent_bar: int = 0
+    Q_pre: object = None
+
+    @property
+    def on_hub(self):
+        """Whether the hinge joins its bar to the hub."""
+        return self.parent_bar == -1
 
 
 @dataclass(frozen=True)
@@ -90,6 +110,16 @@ class Model:
         L_char: characteristic length (total bar length) [m].
         total_mass: total mass [kg].
         deploy_axis_B: the deployment axis in the base frame (first hinge axis or z).
+        bar_parent: per bar, its parent bar's index, -1 for the hub, -2 for the root of a
+            structure without a hub (tuple of int).
+        bar_attach: per bar, the physical node its root is attached to (-1: the hub's
+            point or none), tuple of int.
+        bar_hinge: per bar, the index of its hinge (-1: clamped or free), tuple of int.
+        bar_chain_link: per bar, whether it hangs on the previous bar's tip (tuple of bool).
+        bar_base_point, bar_base_dcm: per bar on the hub (or the free root), the root point
+            [m] and section frame at hinge angle 0 in the base frame, shapes (n_bars, 3),
+            (n_bars, 3, 3) (zeros / identity for the others).
+        bar_tips: per bar, the physical node of its tip, shape (n_bars,).
     """
 
     scenario: object
@@ -125,6 +155,24 @@ class Model:
     mass_vals: np.ndarray
     element_scatter: object
     master_scatter: object
+    bar_parent: tuple = ()
+    bar_attach: tuple = ()
+    bar_hinge: tuple = ()
+    bar_chain_link: tuple = ()
+    bar_base_point: np.ndarray = None
+    bar_base_dcm: np.ndarray = None
+    bar_tips: np.ndarray = None
+
+    @property
+    def is_chain(self):
+        """Whether the bars form the seed report's chain (every bar on the previous tip)."""
+        return all(self.bar_chain_link[1:]) and self.bar_parent[0] < 0 and \
+            self.bar_hinge[0] < 0
+
+    @property
+    def hub_arms(self):
+        """Indices of the bars attached to the hub (or the free root), in order."""
+        return tuple(k for k, p in enumerate(self.bar_parent) if p < 0)
 
     @property
     def hinge_names(self):
@@ -138,7 +186,7 @@ class Model:
 
 
 def rigid_chain(model, angles, rates, accels):
-    """Rigid-chain kinematics of every bar node in the base frame (B, or N without a hub).
+    """Rigid kinematics of every bar node of the tree in the base frame (B, or N without a hub).
 
     Args:
         model: the ``Model``.
@@ -150,7 +198,9 @@ def rigid_chain(model, angles, rates, accels):
         time derivatives, all in the base frame, shape (P, 3) [m, m/s, m/s^2]; the section
         rotations relative to the base frame ``Q`` (P, 3, 3); and ``Q``'s material angular
         velocity ``W`` (Q^T dQ/dt = skew(W)) and its derivative ``A``, shape (P, 3).
-        Hub rows (node 0) are zero / identity.
+        Hub rows (node 0) are zero / identity. Bar by bar: a bar on the previous bar's tip
+        starts where that bar ended; a bar on another node starts with that node's values;
+        a bar on the hub at its point and frame, at rest in the base frame.
     """
     P = model.n_nodes
     d = np.zeros((P, 3))
@@ -166,13 +216,22 @@ def rigid_chain(model, angles, rates, accels):
     Wk = np.zeros(3)
     Ak = np.zeros(3)
     for k, nodes in enumerate(model.bar_nodes):
-        if k > 0:
-            h = model.hinges[k - 1]
-            E = exp_so3(h.axis_S * (h.offset + angles[k - 1]))
+        if k > 0 and not model.bar_chain_link[k]:
+            q = model.bar_attach[k]
+            if q < 0:
+                c, Qk = model.bar_base_point[k].copy(), model.bar_base_dcm[k].copy()
+                c_d, c_dd, Wk, Ak = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+            else:
+                c, c_d, c_dd, Qk, Wk, Ak = (d[q].copy(), dd[q].copy(), ddd[q].copy(),
+                                            Q[q].copy(), W[q].copy(), A[q].copy())
+        j = model.bar_hinge[k]
+        if j >= 0:
+            h = model.hinges[j]
+            E = exp_so3(h.axis_S * (h.offset + angles[j]))
             a = h.axis_S
             Wk_in = E.T @ Wk
-            Ak = E.T @ Ak - rates[k - 1] * cross(a, Wk_in) + accels[k - 1] * a
-            Wk = Wk_in + rates[k - 1] * a
+            Ak = E.T @ Ak - rates[j] * cross(a, Wk_in) + accels[j] * a
+            Wk = Wk_in + rates[j] * a
             Qk = Qk @ E
         n = nodes.size
         s = np.linspace(0.0, model.bar_lengths[k], n)
@@ -229,9 +288,16 @@ class RigidPose:
         c = model.bar_root_point.copy()
         Qk = model.bar_dcm_first.copy()
         for k, rows in enumerate(self.rows):
-            if k > 0:
-                axis, offset = self.hinge_turns[k - 1]
-                Qk = Qk @ exp_so3_one(axis * (offset + angles[k - 1]))
+            if k > 0 and not model.bar_chain_link[k]:
+                q = model.bar_attach[k]
+                if q < 0:
+                    c, Qk = model.bar_base_point[k].copy(), model.bar_base_dcm[k].copy()
+                else:
+                    c, Qk = d[q].copy(), Q[q].copy()
+            j = model.bar_hinge[k]
+            if j >= 0:
+                axis, offset = self.hinge_turns[j]
+                Qk = Qk @ exp_so3_one(axis * (offset + angles[j]))
             d[rows] = c + self.r_S[k] @ Qk.T
             Q[rows] = Qk
             c = c + Qk @ self.tips[k]
@@ -244,6 +310,9 @@ def rigid_tip(model, angles):
     The same as row ``model.tip_node`` of ``rigid_chain``'s ``d`` and ``Q`` at these hinge
     angles (zero rates), without the rates and the other nodes.
     """
+    if not model.is_chain:
+        d, Q = RigidPose(model)(angles)
+        return d[model.tip_node], Q[model.tip_node]
     c = model.bar_root_point.copy()
     Qk = model.bar_dcm_first.copy()
     for k in range(len(model.bar_nodes)):
@@ -287,29 +356,81 @@ def build_model(scenario):
     else:
         root_point = np.asarray(conn0.position_N, dtype=float)
         dcm_first = np.asarray(conn0.dcm_NS, dtype=float)
+    # The tree: each bar's parent, attachment node, hinge and base frame.
+    n_bars = len(bars)
+    bar_parent, bar_attach, bar_hinge, chain_link = [], [], [], []
+    base_point = np.zeros((n_bars, 3))
+    base_dcm = np.tile(np.eye(3), (n_bars, 1, 1))
+    hinged = []
+    for k, bar in enumerate(bars):
+        c = bar.connection
+        is_hinge = isinstance(c, Hinge)
+        if is_hinge:
+            parent = c.parent_index
+            link = bool(c.chain_link)
+        else:
+            parent = -1 if has_hub else -2
+            link = False
+        bar_parent.append(int(parent))
+        chain_link.append(link)
+        bar_attach.append(int(bar_nodes[parent][c.node]) if parent >= 0 else -1)
+        bar_hinge.append(len(hinged) if is_hinge else -1)
+        if is_hinge:
+            hinged.append(k)
+        if parent < 0:
+            if is_hinge:
+                base_point[k], base_dcm[k] = c.point_B, c.dcm_BS
+            elif has_hub:
+                base_point[k], base_dcm[k] = c.point_B, c.dcm_BS
+            else:
+                base_point[k], base_dcm[k] = c.position_N, c.dcm_NS
+    descendants = [[k] for k in range(n_bars)]
+    for k in range(n_bars - 1, -1, -1):
+        if bar_parent[k] >= 0:
+            descendants[bar_parent[k]] += descendants[k]
     hinges = []
-    for k in range(1, len(bars)):
+    for j, k in enumerate(hinged):
         c = bars[k].connection
-        outer = np.concatenate(bar_nodes[k:])
+        outer = np.concatenate([bar_nodes[i] for i in sorted(descendants[k])])
+        if c.on_hub:
+            axis_S = np.asarray(c.dcm_BS, dtype=float).T @ np.asarray(c.axis, dtype=float)
+            axis_S = axis_S / np.linalg.norm(axis_S)
+            q_pre = np.asarray(c.dcm_BS, dtype=float)
+            inner = 0
+        else:
+            axis_S = np.asarray(c.axis, dtype=float)
+            q_pre = None
+            inner = bar_attach[k]
         hinges.append(HingeDef(
-            index=k - 1, name=f'{bars[k].name}_hinge',
-            inner_tip=int(bar_nodes[k - 1][-1]), outer_root=int(bar_nodes[k][0]),
-            axis_S=np.asarray(c.axis, dtype=float), offset=float(c.offset),
-            limits=tuple(float(v) for v in c.limits), outer_nodes=outer))
+            index=j, name=f'{bars[k].name}_hinge', inner_tip=int(inner),
+            outer_root=int(bar_nodes[k][0]), axis_S=axis_S, offset=float(c.offset),
+            limits=tuple(float(v) for v in c.limits), outer_nodes=outer, bar=k,
+            parent_bar=int(c.parent_index), Q_pre=q_pre))
     bar_lengths = np.array([b.length for b in bars], dtype=float)
+    topology = dict(bar_parent=tuple(bar_parent), bar_attach=tuple(bar_attach),
+                    bar_hinge=tuple(bar_hinge), bar_chain_link=tuple(chain_link),
+                    bar_base_point=base_point, bar_base_dcm=base_dcm)
     if has_hub:
         hub = scenario.hub
         rot_axis = np.asarray(hub.rotation_axis_B, dtype=float)
-        deploy_axis = dcm_first @ hinges[0].axis_S if hinges else np.array([0.0, 0.0, 1.0])
     else:
         rot_axis = np.array([0.0, 0.0, 1.0])
-        deploy_axis = dcm_first @ hinges[0].axis_S if hinges else np.array([0.0, 0.0, 1.0])
+    if not hinges:
+        deploy_axis = np.array([0.0, 0.0, 1.0])
+    elif hinges[0].on_hub:
+        deploy_axis = np.asarray(bars[hinged[0]].connection.axis, dtype=float)
+    elif hinges[0].parent_bar == 0:
+        deploy_axis = dcm_first @ hinges[0].axis_S
+    else:
+        deploy_axis = None          # from the initial pose, below
 
     # Preliminary model for the rigid chain (geometry only).
-    proto = _Proto(P, bar_nodes, hinges, bar_lengths, dcm_first, root_point)
-    angles0 = np.array([bars[k].connection.initial_angle for k in range(1, len(bars))])
+    proto = _Proto(P, bar_nodes, hinges, bar_lengths, dcm_first, root_point, topology)
+    angles0 = np.array([bars[k].connection.initial_angle for k in hinged], dtype=float)
     zeros = np.zeros_like(angles0)
     d0, _, _, Q0, _, _ = rigid_chain(proto, angles0, zeros, zeros)
+    if deploy_axis is None:
+        deploy_axis = Q0[hinges[0].inner_tip] @ hinges[0].axis_S
     x0 = np.zeros((P, 3))
     R0 = np.tile(np.eye(3), (P, 1, 1))
     if has_hub:
@@ -364,11 +485,12 @@ def build_model(scenario):
     if rigid:
         master[:] = 0
     else:
-        if has_hub:
-            r0 = bar_nodes[0][0]
-            master[r0] = 0
-            d_static[r0] = root_point
-            Q_static[r0] = dcm_first
+        for k in range(n_bars):
+            if bar_parent[k] == -1:
+                r0 = bar_nodes[k][0]
+                master[r0] = 0
+                d_static[r0] = base_point[k]
+                Q_static[r0] = base_dcm[k]
         for h in hinges:
             master[h.outer_root] = h.inner_tip
     is_master = master == np.arange(P)
@@ -402,13 +524,15 @@ def build_model(scenario):
         hub_translation_fixed=hub_fixed, hub_rotation_prescribed=hub_presc,
         hub_axis_B=rot_axis, tip_node=int(bar_nodes[-1][-1]), elem_dofs=elem_dofs,
         mass_rows=m_rows.row, mass_cols=m_rows.col, mass_vals=m_rows.data,
-        element_scatter=element_scatter, master_scatter=master_scatter)
+        element_scatter=element_scatter, master_scatter=master_scatter,
+        bar_tips=np.array([n[-1] for n in bar_nodes], dtype=int), **topology)
 
 
 class _Proto:
     """The geometry subset of a model that ``rigid_chain`` needs, before the model exists."""
 
-    def __init__(self, P, bar_nodes, hinges, bar_lengths, dcm_first, root_point):
+    def __init__(self, P, bar_nodes, hinges, bar_lengths, dcm_first, root_point, topology):
+        self.__dict__.update(topology)
         self.n_nodes = P
         self.bar_nodes = bar_nodes
         self.hinges = hinges

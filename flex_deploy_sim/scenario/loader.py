@@ -162,10 +162,15 @@ _BAR_KEYS = ('name', 'length', 'elements', 'section', 'connection')
 _SECTION_KEYS = ('E', 'G', 'shear_factor', 'A', 'Iy', 'Iz', 'J', 'density', 'mass_per_length',
                  'rotary_inertia_per_length')
 _CONNECTION_KEYS = {
-    'clamp': ('type', 'point', 'direction', 'up'),
+    'clamp': ('type', 'parent', 'point', 'direction', 'up'),
     'free': ('type', 'position', 'direction', 'up'),
-    'hinge': ('type', 'axis', 'offset', 'initial_angle', 'limits', 'schedule'),
+    'hinge': ('type', 'parent', 'node', 'axis', 'offset', 'initial_angle', 'limits',
+              'schedule'),
+    'hub_hinge': ('type', 'parent', 'point', 'direction', 'up', 'axis', 'offset',
+                  'initial_angle', 'limits', 'schedule'),
 }
+HUB_PARENT = 'hub'
+"""``connection.parent: hub``: the bar is attached to the hub."""
 _LOAD_KEYS = ('target', 'bar', 'node', 'frame', 'force', 'moment', 'time_function')
 _ORBIT_KEYS = ('altitude', 'mu', 'earth_radius', 'initial_direction', 'initial_rate',
                'gravity_gradient')
@@ -261,7 +266,7 @@ class Section:
 
 @dataclass(frozen=True)
 class Clamp:
-    """Bar 0 clamped to the hub: root at ``point_B`` [m], shape (3,); section frame ``dcm_BS``.
+    """A bar clamped to the hub: root at ``point_B`` [m], shape (3,); section frame ``dcm_BS``.
 
     ``dcm_BS`` (3, 3) maps S to B components; its columns are e1 (bar axis), e2 = e3 x e1, e3
     (the ``up`` vector orthogonalised against e1), in B.
@@ -291,12 +296,18 @@ class Free:
 
 @dataclass(frozen=True)
 class Hinge:
-    """Bar k >= 1 hinged to the tip of bar k - 1 with a prescribed relative angle.
+    """A bar hinged to a node of an earlier bar, or to the hub, with a prescribed angle.
 
-    ``axis`` unit vector, shape (3,), in the inner bar's tip section frame; the outer bar's
-    frame is ``R_inner exp(offset skew(axis)) exp(theta(t) skew(axis))``. ``offset`` [rad];
-    ``initial_angle`` [rad]; ``limits`` (lower, upper) [rad], shape (2,); ``schedule`` gives
-    theta(t).
+    ``parent_index``: the parent bar's index, or -1 for the hub; ``node``: the parent bar's
+    node index (0 root to ``2 n_elements`` tip) the hinge sits on (0 for the hub).
+    ``chain_link``: True when the parent is the previous bar's tip (the default, the seed
+    report's chain). ``axis`` unit vector, shape (3,): in the parent bar's section frame at
+    that node, or in B for the hub; the outer bar's frame is ``R_parent exp(offset
+    skew(axis)) exp(theta(t) skew(axis))`` on a bar, ``exp((offset + theta(t))
+    skew(axis_B)) dcm_BS`` on the hub, where the hub hinge sits at ``point_B`` [m] with
+    the section frame ``dcm_BS`` at angle 0 (None for a bar parent). ``offset`` [rad];
+    ``initial_angle`` [rad]; ``limits`` (lower, upper) [rad], shape (2,); ``schedule``
+    gives theta(t).
     """
 
     axis: np.ndarray
@@ -304,12 +315,31 @@ class Hinge:
     initial_angle: float
     limits: np.ndarray
     schedule: object
+    parent_index: int = -2
+    parent: str = ''
+    node: int = -1
+    chain_link: bool = True
+    point_B: Optional[np.ndarray] = None
+    dcm_BS: Optional[np.ndarray] = None
+
+    @property
+    def on_hub(self):
+        """Whether the hinge joins the bar to the hub."""
+        return self.parent_index == -1
 
     def to_dict(self):
-        """Return the scenario mapping."""
-        return {'type': 'hinge', 'axis': self.axis.tolist(), 'offset': self.offset,
-                'initial_angle': self.initial_angle, 'limits': self.limits.tolist(),
-                'schedule': self.schedule.to_dict()}
+        """Return the scenario mapping (``parent`` and ``node`` only when not the default)."""
+        out = {'type': 'hinge', 'axis': self.axis.tolist(), 'offset': self.offset,
+               'initial_angle': self.initial_angle, 'limits': self.limits.tolist(),
+               'schedule': self.schedule.to_dict()}
+        if not self.chain_link:
+            out['parent'] = self.parent
+            if self.on_hub:
+                out.update(point=self.point_B.tolist(), direction=self.dcm_BS[:, 0].tolist(),
+                           up=self.dcm_BS[:, 2].tolist())
+            else:
+                out['node'] = self.node
+        return out
 
 
 @dataclass(frozen=True)
@@ -551,6 +581,21 @@ class Scenario:
 
     __hash__ = None
 
+    @property
+    def hinge_bars(self):
+        """Indices of the bars whose connection is a hinge, in order (the hinges' order)."""
+        return tuple(k for k, bar in enumerate(self.bars) if isinstance(bar.connection, Hinge))
+
+    @property
+    def is_chain(self):
+        """Whether the bars form the seed report's chain (each bar on the previous tip).
+
+        Bar 0 clamped to the hub (or free), every further bar hinged to the previous bar's tip.
+        """
+        return (not isinstance(self.bars[0].connection, Hinge)
+                and all(isinstance(b.connection, Hinge) and b.connection.chain_link
+                        for b in self.bars[1:]))
+
 
 def _close(a, b):
     """Return True if two plain mappings are equal, floats to a relative _EQ_RTOL."""
@@ -713,8 +758,44 @@ def _section(data, where, source):
                    rho_I=_frozen(rho_I))
 
 
-def _connection(data, k, where, source, has_hub, duration):
-    """Return the connection of bar ``k`` (Clamp, Free or Hinge)."""
+def _parent(data, k, where, source, has_hub, earlier, own, kind):
+    """Return ``(parent_index, parent_name)`` of bar ``k``'s ``connection.parent``.
+
+    ``earlier``: the bars before bar ``k`` as ``(name, n_nodes)``; ``own``: bar k's name;
+    ``kind``: its connection type. -1 is the hub; the default is the previous bar (the hub
+    for bar 0 and for a clamp).
+    """
+    path = join_path(where, 'parent')
+    if 'parent' not in data:
+        if k == 0 or kind == 'clamp':
+            return (-1, HUB_PARENT) if has_hub else (-2, '')
+        return k - 1, earlier[k - 1][0]
+    value = data['parent']
+    names = [name for name, _ in earlier]
+    valid = ([HUB_PARENT] if has_hub else []) + names
+    if not isinstance(value, str):
+        raise ScenarioError(f'{path} must be the name of an earlier bar or {HUB_PARENT!r}, '
+                            f'got {_describe(value)} (valid: {valid})', source, path)
+    if value == HUB_PARENT:
+        if not has_hub:
+            raise ScenarioError(f"{path} is 'hub' but the scenario has no hub (valid: "
+                                f'{names})', source, path)
+        return -1, HUB_PARENT
+    if value in names:
+        return names.index(value), value
+    if value == own:
+        raise ScenarioError(f'{path} names bar {short_repr(value)} itself: a bar cannot be its '
+                            f'own parent (a cycle; valid: {valid})', source, path)
+    raise ScenarioError(f'{path} names {short_repr(value)}, which is not an earlier bar: a '
+                        f'parent must exist and be listed before its children, so the tree '
+                        f'has no cycle (valid for bars[{k}]: {valid})', source, path)
+
+
+def _connection(data, k, where, source, has_hub, duration, earlier=(), name=None):
+    """Return the connection of bar ``k`` (Clamp, Free or Hinge).
+
+    ``earlier``: the bars before bar ``k`` as ``(name, n_nodes)``; ``name``: bar k's name.
+    """
     data = {} if data is None else data
     if not isinstance(data, dict):
         raise ScenarioError(f'{where} must be a mapping, got {_describe(data)}', source, where)
@@ -722,26 +803,49 @@ def _connection(data, k, where, source, has_hub, duration):
     head = _Fields({'type': data.get('type')}, where, source, ('type',))
     kind = head.enum('type', CONNECTION_TYPES, default_type)
     type_path = head.path('type')
-    if k == 0 and kind == 'hinge':
-        raise ScenarioError(f'{type_path} must be {default_type} for bar 0 (a hinge joins bar '
-                            f"k >= 1 to the previous bar's tip), got 'hinge'", source,
+    parent_index, parent = _parent(data, k, where, source, has_hub, earlier, name, kind)
+    if k == 0 and kind == 'hinge' and parent_index != -1:
+        raise ScenarioError(f"{type_path} is 'hinge' for bar 0 without a hub: bar 0 is the "
+                            f"root of a structure without a hub and must be 'free'", source,
                             type_path)
-    if k > 0 and kind != 'hinge':
-        raise ScenarioError(f'{type_path} must be hinge for bar {k} (only bar 0 is clamped '
-                            f'or free), got {kind!r}', source, type_path)
+    if kind == 'free' and k > 0:
+        raise ScenarioError(f"{type_path} must be 'hinge' or 'clamp' for bar {k} (only bar 0 "
+                            f"of a structure without a hub is free), got 'free'", source,
+                            type_path)
     if kind == 'clamp' and not has_hub:
-        raise ScenarioError(f"{type_path} is 'clamp' but the scenario has no hub; use free",
-                            source, type_path)
+        raise ScenarioError(f"{type_path} is 'clamp' but the scenario has no hub; use "
+                            f"{'free' if k == 0 else 'hinge'}", source, type_path)
+    if kind == 'clamp' and parent_index != -1:
+        raise ScenarioError(f"{type_path} is 'clamp' with {join_path(where, 'parent')} = "
+                            f'{short_repr(parent)}: a bar clamps to the hub only (valid parent: '
+                            f"'hub'; a bar on another bar is hinged)", source,
+                            join_path(where, 'parent'))
     if kind == 'free' and has_hub:
         raise ScenarioError(f"{type_path} is 'free' but the scenario has a hub; use clamp",
                             source, type_path)
-    f = _Fields(data, where, source, _CONNECTION_KEYS[kind])
+    on_hub = kind == 'hinge' and parent_index == -1
+    f = _Fields(data, where, source, _CONNECTION_KEYS['hub_hinge' if on_hub else kind])
     if kind == 'clamp':
         return Clamp(point_B=f.vector('point', _frozen(_ZERO3), within=RANGES['position']),
                      dcm_BS=_frame(f, _E1, _E3))
     if kind == 'free':
         return Free(position_N=f.vector('position', _frozen(_ZERO3), within=RANGES['position']),
                     dcm_NS=_frame(f, _E1, _E3))
+    node = 0
+    point_B = dcm_BS = None
+    if on_hub:
+        point_B = f.vector('point', _frozen(_ZERO3), within=RANGES['position'])
+        dcm_BS = _frame(f, _E1, _E3)
+    else:
+        n_parent = earlier[parent_index][1]
+        node = f.int('node', -1)
+        if not -n_parent <= node < n_parent:
+            raise ScenarioError(f'{f.path("node")} is {node}, beyond the {n_parent} nodes of '
+                                f'the parent bar {short_repr(parent)} (valid: 0..{n_parent - 1}'
+                                f' from its root, or -{n_parent}..-1 from its tip; -1 is the '
+                                f'tip)', source, f.path('node'))
+        node = node % n_parent
+    chain_link = (parent_index == k - 1 and node == earlier[k - 1][1] - 1) if k > 0 else False
     axis = _frozen(_unit(f.vector('axis', _frozen(_E3), within=RANGES['direction']),
                          f.path('axis'), source))
     limits = f.vector('limits', _frozen((-_TWO_PI, _TWO_PI)), n=2, within=ANGLE_RANGE)
@@ -778,9 +882,11 @@ def _connection(data, k, where, source, has_hub, duration):
                                 f'schedule must stay within its limits for all t >= 0 (the node '
                                 f'runs past the duration)',
                                 source, spath, related=(f.path('limits'),))
-    return Hinge(axis=axis, offset=f.float('offset', math.pi, within=ANGLE_RANGE),
-                 initial_angle=initial,
-                 limits=limits, schedule=schedule)
+    return Hinge(axis=axis, offset=f.float('offset', 0.0 if on_hub else math.pi,
+                                           within=ANGLE_RANGE),
+                 initial_angle=initial, limits=limits, schedule=schedule,
+                 parent_index=parent_index, parent=parent, node=node, chain_link=chain_link,
+                 point_B=point_B, dcm_BS=dcm_BS)
 
 
 def _after_end(schedule):
@@ -872,7 +978,7 @@ def _bars(data, source, has_hub, duration):
         raise ScenarioError(f'bars has {len(data)} entries, more than the limit of '
                             f'{MAX_ELEMENTS} elements in all', source, 'bars')
     _check_size(data, source, has_hub)
-    bars, names = [], {}
+    bars, names, earlier = [], {}, []
     for k, item in enumerate(data):
         where = f'bars[{k}]'
         f = _Fields(item, where, source, _BAR_KEYS)
@@ -887,7 +993,8 @@ def _bars(data, source, has_hub, duration):
                         section=_section(f.raw('section'), f.path('section'), source),
                         connection=_connection(f.raw('connection', None), k,
                                                f.path('connection'), source, has_hub,
-                                               duration)))
+                                               duration, tuple(earlier), name)))
+        earlier.append((name, bars[-1].n_nodes))
     return tuple(bars)
 
 

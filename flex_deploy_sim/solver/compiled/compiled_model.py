@@ -17,4 +17,5 @@ CompiledModel = namedtuple('CompiledModel', [
     'hub_fixed', 'hub_prescribed', 'kl', 'rigid', 'd_static', 'Q_static', 'hinge_root',
     'hinge_axis', 'hinge_offset', 'bar_start', 'bar_count', 'bar_lengths', 'dcm_first',
     'root_point', 'hub_R0', 'hub_axis', 'deploy_axis', 'elem_red', 'elem_direct',
-    'closed_form', 'once_per_step', 'newmark'])
+    'closed_form', 'once_per_step', 'newmark', 'hinge_on_hub', 'bar_attach', 'bar_hinge',
+    'bar_link', 'bar_base_point', 'bar_base_dcm', 'n_band'])

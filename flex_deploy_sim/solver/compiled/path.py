@@ -18,7 +18,7 @@ from flex_deploy_sim.fem import beam
 from flex_deploy_sim.fem import dynamics as dyn
 from flex_deploy_sim.solver.compiled import step_kernels
 from flex_deploy_sim.solver.compiled.compiled_model import CompiledModel
-from flex_deploy_sim.solver.linear import half_bandwidth
+from flex_deploy_sim.solver.linear import bordered_layout
 from flex_deploy_sim.solver.newton import FLOOR_REASON, NewtonResult
 from flex_deploy_sim.solver.state import State
 
@@ -37,7 +37,7 @@ def build_compiled_model(stepper):
     sc = model.scenario
     st = stepper.settings
     ref = model.ref
-    kl, index = half_bandwidth(model)
+    kl, index, order, n_border = bordered_layout(model)
     n_el = model.elements.shape[0]
     if n_el:
         M_e = beam.mass_matrix(ref)
@@ -68,8 +68,8 @@ def build_compiled_model(stepper):
     return CompiledModel(
         scheme=('trapezoidal', 'midpoint', 'generalized_alpha').index(st.scheme),
         elements=c(model.elements, dtype=np.int64), master=c(model.master, dtype=np.int64),
-        dof_index=index, res_weights=c(stepper.res_weights),
-        inc_weights=c(stepper.inc_weights), tr_free=c(stepper.tr_free),
+        dof_index=index, res_weights=c(stepper.res_weights[order]),
+        inc_weights=c(stepper.inc_weights[order]), tr_free=c(stepper.tr_free),
         rot_free=c(stepper.rot_free), M_e=c(M_e, dtype=float),
         hub_mass=float(sc.hub.mass) if model.has_hub else 0.0,
         J_nodes=c(model.J_nodes, dtype=float), N=c(N, dtype=float), dN_ds=c(dN),
@@ -108,7 +108,14 @@ def build_compiled_model(stepper):
         elem_direct=c(_direct_elements(model), dtype=bool),
         closed_form=st.element_tangent == 'closed_form',
         once_per_step=st.tangent_refresh == 'step',
-        newmark=tuple(float(c) for c in (stepper.newmark or (0.25, 0.5, 0.0, 0.0))))
+        newmark=tuple(float(c) for c in (stepper.newmark or (0.25, 0.5, 0.0, 0.0))),
+        hinge_on_hub=np.array([h.on_hub for h in hinges], dtype=bool),
+        bar_attach=np.array(model.bar_attach, dtype=np.int64),
+        bar_hinge=np.array(model.bar_hinge, dtype=np.int64),
+        bar_link=np.array(model.bar_chain_link, dtype=bool),
+        bar_base_point=c(model.bar_base_point, dtype=float),
+        bar_base_dcm=c(model.bar_base_dcm, dtype=float),
+        n_band=int(model.n_free - n_border))
 
 
 def _direct_elements(model):
@@ -136,7 +143,8 @@ class CompiledPath:
     Attributes:
         mc: the ``CompiledModel``; ``kept``: the arrays the compiled step keeps its tangent
             in for ``solver.tangent_reuse`` (band, multipliers, pivots (n_free, ...), element
-            tangents (n_el, 18, 18), element rotations (2, n_el, 3, 3)).
+            tangents (n_el, 18, 18), element rotations (2, n_el, 3, 3), and the border of a
+            tree's hub: its columns (n_free, n_border) and rows (n_border, n_band)).
     """
 
     def __init__(self, stepper):
@@ -154,11 +162,11 @@ class CompiledPath:
 
     def reset(self):
         """Forget the kept tangent; zero the arrays it is kept in."""
-        n, kl = self.stepper.model.n_free, self.mc.kl
+        n, kl, na = self.stepper.model.n_free, self.mc.kl, self.mc.n_band
         n_el = self.mc.elements.shape[0]
-        self.kept = (np.zeros((n, 3 * kl + 1)), np.zeros((n, kl)),
+        self.kept = (np.zeros((na, 3 * kl + 1)), np.zeros((na, kl)),
                      np.zeros((2, n), dtype=np.int64), np.zeros((n_el, 18, 18)),
-                     np.zeros((2, n_el, 3, 3)))
+                     np.zeros((2, n_el, 3, 3)), np.zeros((n, n - na)), np.zeros((n - na, na)))
         # The kept factor's validity: the step it was built for [s] (None: no kept factor)
         # and the converged steps since.
         self._factor_dt = None

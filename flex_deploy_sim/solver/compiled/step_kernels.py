@@ -15,7 +15,10 @@ compiled, a step of the bundled cases takes about a tenth of a millisecond (docs
 The reduced tangent is stored and factorised as a band matrix (LU with partial pivoting,
 LAPACK's ``gbtrf`` scheme): the chain of bars numbered from the hub outward gives a
 half-bandwidth of about three nodes' dofs whatever the mesh, so the cost of a step grows
-linearly with the number of elements.
+linearly with the number of elements. A tree with several arms on the hub is a
+bordered-band matrix (``solver.linear.bordered_layout``): the arms banded one after the
+other, the hub's dofs as the border, eliminated through their Schur complement
+(``_bordered_factor``), so its cost too grows linearly.
 
 Importing this module raises ImportError when numba is not installed; the Python path then
 serves (as it does with ``FLEX_DEPLOY_SIM_NO_JIT=1``).
@@ -640,8 +643,83 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
 
 # -- the reduced tangent -----------------------------------------------------------------------
 @_internal_only
-def _add_block(maps, arm, p, q, B, ab, kl, C):
-    """Add the physical 6x6 block ``B`` at nodes (p, q) as ``T_p^T B T_q`` into ``ab``.
+def _put(band, ri, cj, kl, v):
+    """Add ``v`` to entry (ri, cj) of the bordered-band matrix ``band = (ab, bcol, brow)``.
+
+    The leading ``n_band = ab.shape[0]`` rows and columns are banded (``band_factor``'s
+    storage); the border's columns (every row) are in ``bcol`` (n, n_border), its rows
+    (the band's columns) in ``brow`` (n_border, n_band). A chain has no border.
+    """
+    ab = band[0]
+    na = ab.shape[0]
+    if ri < na:
+        if cj < na:
+            ab[ri, cj - ri + kl] += v
+        else:
+            band[1][ri, cj - na] += v
+    elif cj < na:
+        band[2][ri - na, cj] += v
+    else:
+        band[1][ri, cj - na] += v
+
+
+@_internal_only
+def _bordered_factor(ab, kl, mult, piv, bcol, brow):
+    """Factorise the bordered-band matrix in place; return False on a zero pivot.
+
+    ``K = [[A, B], [C, D]]`` with ``A`` banded (``ab``, factorised by ``band_factor``),
+    ``[B; D]`` in ``bcol``, ``C`` in ``brow``. Afterwards ``bcol``'s leading rows hold
+    ``Y = A^-1 B`` and its last ``n_border`` rows the LU factors (partial pivoting, pivots
+    in ``piv[0, n_band:]``) of the Schur complement ``S = D - C Y``: the cost of the band
+    factorisation plus ``n_border`` band solves (``_solve_into`` solves with it).
+    """
+    na = ab.shape[0]
+    ok = band_factor(ab, na, kl, mult, piv)
+    nb = brow.shape[0]
+    if not ok or nb == 0:
+        return ok
+    col = np.empty(na)
+    y = np.empty(na)
+    for j in range(nb):
+        for i in range(na):
+            col[i] = bcol[i, j]
+        band_solve(ab, na, kl, mult, piv, col, y)
+        for i in range(na):
+            bcol[i, j] = y[i]
+    for i in range(nb):
+        for j in range(nb):
+            acc = 0.0
+            for m in range(na):
+                acc += brow[i, m] * bcol[m, j]
+            bcol[na + i, j] -= acc
+    for k in range(nb):
+        p = k
+        best = abs(bcol[na + k, k])
+        for i in range(k + 1, nb):
+            if abs(bcol[na + i, k]) > best:
+                best = abs(bcol[na + i, k])
+                p = i
+        piv[0, na + k] = na + p
+        if best == 0.0 or not math.isfinite(best):
+            return False
+        if p != k:
+            for j in range(nb):
+                tmp = bcol[na + k, j]
+                bcol[na + k, j] = bcol[na + p, j]
+                bcol[na + p, j] = tmp
+        for i in range(k + 1, nb):
+            li = bcol[na + i, k] / bcol[na + k, k]
+            bcol[na + i, k] = li
+            for j in range(k + 1, nb):
+                bcol[na + i, j] -= li * bcol[na + k, j]
+    return True
+
+
+@_internal_only
+def _add_block(maps, arm, p, q, B, band, kl, C):
+    """Add the physical 6x6 block ``B`` at nodes (p, q) as ``T_p^T B T_q`` into ``band``.
+
+    ``band`` = ``(ab, bcol, brow)``: the band matrix and the border (``_put``).
 
     ``T_p`` maps the master's increments onto node p's: ``dx_p = dx_m - skew(arm_p) dth_m``,
     ``dth_p = dth_m``; rows carry the residual weights. ``maps`` = (``mc.master``,
@@ -681,7 +759,7 @@ def _add_block(maps, arm, p, q, B, ab, kl, C):
             cj = dof_index[mq, j]
             if cj < 0:
                 continue
-            ab[ri, cj - ri + kl] += wi * C[i, j]
+            _put(band, ri, cj, kl, wi * C[i, j])
 
 
 @_internal_only
@@ -756,13 +834,16 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
     closed-form tangents (``newton_step`` says why it is an argument).
     """
     Ke, xe0, Re0, xe1, Re1 = buf
-    ab, mult, piv, kept_Ke, kept_R = factor
+    ab, mult, piv, kept_Ke, kept_R, bcol, brow = factor
+    band = (ab, bcol, brow)
     x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0, ab0, Ab0 = s0
     dt = step[0]
     e_R = step[12]
     x1, R1, W1, arm, r_x, m_in = wk[2], wk[3], wk[5], wk[8], wk[9], wk[11]
     kl = mc.kl
     ab[:, :] = 0.0
+    bcol[:, :] = 0.0
+    brow[:, :] = 0.0
     trap = mc.scheme != 1
     beta, gamma, alpha_m, alpha_f = mc.newmark
     # d a / d x and d v / d x of the end-point schemes (trapezoidal: 4/dt^2 and 2/dt).
@@ -839,7 +920,7 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
                             v = Ke[e, 6 * a + i, 6 * b + j]
                             if i < 3 and j < 3:
                                 v += MG[i, j]
-                            ab[ri, cj - ri + kl] += wi * v
+                            _put(band, ri, cj, kl, wi * v)
             continue
         for a in range(3):
             for b in range(3):
@@ -851,7 +932,7 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
                     B[i, i] += c_M * m
                     for j in range(3):
                         B[i, j] += G[i, j] * m
-                _add_block(maps, arm, el[e, a], el[e, b], B, ab, kl, C)
+                _add_block(maps, arm, el[e, a], el[e, b], B, band, kl, C)
     # Rotational inertia blocks of every node, the hub's mass, the clamp-offset term.
     P = x1.shape[0]
     J = mc.J_nodes
@@ -895,7 +976,7 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
                 for j in range(3):
                     B[i, j] += G[i, j] * mc.hub_mass
         # Rotation-only blocks (and the hub's, a master) map onto the master unchanged.
-        _add_block(maps, arm, mc.master[p], mc.master[p], B, ab, kl, C)
+        _add_block(maps, arm, mc.master[p], mc.master[p], B, band, kl, C)
     for p in range(P):
         m = mc.master[p]
         if m == p:
@@ -908,8 +989,8 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
         for i in range(3):
             for j in range(3):
                 B[3 + i, 3 + j] = c_arm * T2[i, j]
-        _add_block(maps, arm, m, m, B, ab, kl, C)
-    return band_factor(ab, ab.shape[0], kl, mult, piv)
+        _add_block(maps, arm, m, m, B, band, kl, C)
+    return _bordered_factor(ab, kl, mult, piv, bcol, brow)
 
 
 # -- the slave maps at the step's end ---------------------------------------------------------
@@ -962,8 +1043,12 @@ def slave_maps(mc, th, th_d, th_dd):
                 WQ[p, c] = th_d[k] * mc.hinge_axis[k, c]
                 AQ[p, c] = th_dd[k] * mc.hinge_axis[k, c]
             _exp(phi, Q[p])
+            if mc.hinge_on_hub[k]:
+                # A hub hinge turns the root frame dcm_BS about its axis.
+                _matmul(mc.Q_static[p], Q[p], E)
+                _copy2(E, Q[p])
         return d, dd, ddd, Q, WQ, AQ
-    # The rigid chain (model.rigid_chain): every bar node on the base, bar after bar.
+    # The rigid tree (model.rigid_chain): every bar node on the base, bar after bar.
     for p in range(P):
         for i in range(3):
             for j in range(3):
@@ -980,8 +1065,27 @@ def slave_maps(mc, th, th_d, th_dd):
     v = np.empty(3)
     work = np.zeros((6, 3))
     for k in range(mc.bar_start.shape[0]):
-        if k > 0:
-            h = k - 1
+        if k > 0 and not mc.bar_link[k]:
+            q = mc.bar_attach[k]
+            for c in range(3):
+                if q < 0:
+                    cpos[c] = mc.bar_base_point[k, c]
+                    c_d[c] = 0.0
+                    c_dd[c] = 0.0
+                    Wk[c] = 0.0
+                    Ak[c] = 0.0
+                else:
+                    cpos[c] = d[q, c]
+                    c_d[c] = dd[q, c]
+                    c_dd[c] = ddd[q, c]
+                    Wk[c] = WQ[q, c]
+                    Ak[c] = AQ[q, c]
+            if q < 0:
+                _copy2(mc.bar_base_dcm[k], Qk)
+            else:
+                _copy2(Q[q], Qk)
+        h = mc.bar_hinge[k]
+        if h >= 0:
             a = mc.hinge_axis[h]
             for c in range(3):
                 phi[c] = a[c] * (mc.hinge_offset[h] + th[h])
@@ -1092,8 +1196,38 @@ def _solve_into(kl, factor, ok, r, dz):
     if not ok:
         dz[:] = np.nan
         return
-    ab, mult, piv = factor[0], factor[1], factor[2]
-    band_solve(ab, ab.shape[0], kl, mult, piv, r, dz)
+    ab, mult, piv, bcol, brow = factor[0], factor[1], factor[2], factor[5], factor[6]
+    na = ab.shape[0]
+    band_solve(ab, na, kl, mult, piv, r, dz)
+    nb = brow.shape[0]
+    if nb > 0:
+        # The border (``_bordered_factor``): z_b = S^-1 (r_b - C A^-1 r_a), z_a -= Y z_b.
+        zb = np.empty(nb)
+        for i in range(nb):
+            acc = r[na + i]
+            for m in range(na):
+                acc -= brow[i, m] * dz[m]
+            zb[i] = acc
+        for k in range(nb):
+            p = piv[0, na + k] - na
+            if p != k:
+                tmp = zb[k]
+                zb[k] = zb[p]
+                zb[p] = tmp
+            for i in range(k + 1, nb):
+                zb[i] -= bcol[na + i, k] * zb[k]
+        for k in range(nb - 1, -1, -1):
+            acc = zb[k]
+            for j in range(k + 1, nb):
+                acc -= bcol[na + k, j] * zb[j]
+            zb[k] = acc / bcol[na + k, k]
+        for i in range(na):
+            acc = dz[i]
+            for j in range(nb):
+                acc -= bcol[i, j] * zb[j]
+            dz[i] = acc
+        for i in range(nb):
+            dz[na + i] = zb[i]
     for i in range(dz.shape[0]):
         dz[i] = -dz[i]
 
@@ -1155,7 +1289,8 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced):
     at the instant where the equations hold, and the extrapolated predictor's factor and
     previous accelerations (``compiled.path.CompiledPath.try_step`` builds both).
 
-    ``kept`` is the (band, multipliers, pivots) factor kept from earlier steps: used when
+    ``kept`` is the (band, multipliers, pivots, ..., border) factor kept from earlier steps
+    (``CompiledPath.kept``): used when
     ``use_kept`` (``solver.tangent_reuse``), and overwritten by every fresh factorisation
     when ``mc.tangent_reuse > 0``. ``hist`` receives the residual norms (a count of them
     is ``iterations + 1``, or ``+ 2`` after the increment test). ``code`` is one of the
@@ -1205,8 +1340,10 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced):
     if mc.tangent_reuse > 0:
         own = kept
     else:
-        own = (np.empty((n, 3 * mc.kl + 1)), np.empty((n, mc.kl)), np.empty((2, n), np.int64),
-               np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)))
+        na = mc.n_band
+        own = (np.empty((na, 3 * mc.kl + 1)), np.empty((na, mc.kl)),
+               np.empty((2, n), np.int64), np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)),
+               np.empty((n, n - na)), np.empty((n - na, na)))
     dz = np.empty(n)
     iw = mc.inc_weights
     _predict(mc.predictor, mc.scheme, mc.hub_fixed, s0, dt, c_ex, a_prev, A_prev, wk[0],
