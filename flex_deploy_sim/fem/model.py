@@ -84,6 +84,16 @@ class HingeDef:
         """Whether the hinge joins its bar to the hub."""
         return self.parent_bar == -1
 
+    @property
+    def axis_inner(self):
+        """The hinge axis in the frame of the node it sits on (B for the hub), shape (3,)."""
+        return self.axis_S if self.Q_pre is None else self.Q_pre @ self.axis_S
+
+    def rotation_inner(self, angle):
+        """The outer root's frame in the inner node's frame at hinge angle ``angle`` [rad]."""
+        E = exp_so3(self.axis_S * (self.offset + angle))
+        return E if self.Q_pre is None else self.Q_pre @ E
+
 
 @dataclass(frozen=True)
 class Model:

@@ -11,8 +11,8 @@ from functools import cached_property
 import numpy as np
 
 from flex_deploy_sim.fem import dynamics as dyn
-from flex_deploy_sim.fem.model import rigid_tip
-from flex_deploy_sim.fem.rotations import cross, exp_so3, log_so3, quat_from_dcm
+from flex_deploy_sim.fem.model import rigid_tip, RigidPose
+from flex_deploy_sim.fem.rotations import cross, log_so3, quat_from_dcm
 
 
 @dataclass(frozen=True)
@@ -35,6 +35,7 @@ class Observation:
         hinge_error: largest rotation between the actual and the prescribed relative
             orientation over all hinges [rad].
         tip_deflection: elastic deflection of the outermost tip [m] (see ``tip_deflection``).
+        tip_deflections: of every bar's tip, shape (n_bars,) [m] (``tip_deflections``).
         linear_momentum_N [kg m/s], angular_momentum_N [kg m^2/s]: about the fixed hub centre,
             or about the system's centre of mass when the hub is free or absent.
         kinetic_energy, strain_energy, potential_energy [J] (gravity-gradient potential).
@@ -71,6 +72,11 @@ class Observation:
     def tip_deflection(self):
         """Elastic deflection of the outermost tip [m] (``tip_deflection``)."""
         return self.derived.tip_deflection
+
+    @property
+    def tip_deflections(self):
+        """Elastic deflection of every bar's tip [m], shape (n_bars,) (``tip_deflections``)."""
+        return self.derived.tip_deflections
 
     @property
     def linear_momentum_N(self):
@@ -118,6 +124,10 @@ class _Derived:
         return tip_deflection(self.model, self.state, self.angles)
 
     @cached_property
+    def tip_deflections(self):
+        return tip_deflections(self.model, self.state, self.angles)
+
+    @cached_property
     def momenta(self):
         return momenta(self.model, self.state)
 
@@ -138,7 +148,7 @@ def hinge_torques(model, state):
         nodes = h.outer_nodes
         arm = state.arm_origin[nodes] - state.arm_origin[h.outer_root]
         m = state.reaction_m[nodes].sum(0) + cross(arm, state.reaction_x[nodes]).sum(0)
-        axis_N = state.R[h.inner_tip] @ h.axis_S
+        axis_N = state.R[h.inner_tip] @ h.axis_inner
         out[k] = float(axis_N @ m)
     return out
 
@@ -147,8 +157,7 @@ def hinge_error(model, state, angles):
     """Largest rotation angle between actual and prescribed hinge orientation [rad]."""
     err = 0.0
     for k, h in enumerate(model.hinges):
-        E = exp_so3(-h.axis_S * (h.offset + angles[k]))
-        rel = E @ state.R[h.inner_tip].T @ state.R[h.outer_root]
+        rel = h.rotation_inner(angles[k]).T @ state.R[h.inner_tip].T @ state.R[h.outer_root]
         err = max(err, float(np.linalg.norm(log_so3(rel))))
     return err
 
@@ -174,6 +183,39 @@ def tip_deflection(model, state, angles):
     if nrm < 1e-12:
         return float('nan')
     return float(delta_B @ perp / nrm)
+
+
+def tip_deflections(model, state, angles):
+    """Elastic deflection of every bar's tip [m], in the hub frame, shape (n_bars,).
+
+    As :func:`tip_deflection` for each bar: its tip's offset from the rigid structure's
+    (same hub pose and hinge angles), along ``axis x e_bar`` with ``e_bar`` the rigid bar's
+    direction and ``axis`` the axis, in B, of the nearest hinge at or below the bar on its
+    path to the hub (the deployment axis for a bar with none). NaN without a hub, or where
+    the bar lies along that axis.
+    """
+    n_bars = len(model.bar_nodes)
+    if not model.has_hub:
+        return np.full(n_bars, np.nan)
+    d, Q = RigidPose(model)(angles)
+    R_hub = state.R[0]
+    out = np.full(n_bars, np.nan)
+    for k in range(n_bars):
+        p = int(model.bar_tips[k])
+        axis = model.deploy_axis_B
+        j = k
+        while j >= 0:
+            if model.bar_hinge[j] >= 0:
+                h = model.hinges[model.bar_hinge[j]]
+                axis = h.axis_inner if h.on_hub else Q[h.inner_tip] @ h.axis_S
+                break
+            j = model.bar_parent[j]
+        delta_B = R_hub.T @ (state.x[p] - state.x[0]) - d[p]
+        perp = cross(axis, Q[p][:, 0])
+        nrm = np.linalg.norm(perp)
+        if nrm >= 1e-12:
+            out[k] = float(delta_B @ perp / nrm)
+    return out
 
 
 def momenta(model, state):

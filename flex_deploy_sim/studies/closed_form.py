@@ -98,3 +98,139 @@ def hub_angle_history(scenario, t):
     schedule = scenario.bars[1].connection.schedule
     theta = np.array([schedule.evaluate(float(x))[0] for x in t])
     return hub_angle(n_bars, I_hub, m, length, theta)
+
+
+# -- trees -------------------------------------------------------------------------------------
+# A planar tree of rigid rods on a hub whose centre is fixed: every bar in the hub's x-y plane
+# and every hinge axis along the hub's z axis (the wings, booms and masts of the bundled tree
+# scenarios). The hub angle psi obeys zero angular momentum about the hub centre,
+# ``H = a(theta) psi_dot + H(0, theta_dot; theta) = 0``, with every hinge on its own schedule,
+# so psi(t) is a quadrature in time (composite Gauss-Legendre between the schedules' start and
+# end times). An implementation of its own (2-D rods, from the scenario's numbers), not the
+# model's kinematics: the check of the rigid model's tree it is used for.
+
+def _planar_bars(scenario):
+    """Return the rods of a planar tree as dicts, or raise ValueError saying why not."""
+    from flex_deploy_sim.scenario.loader import Hinge
+    bars = []
+    for k, bar in enumerate(scenario.bars):
+        c = bar.connection
+        rod = {'m': bar.section.rho_A * bar.length, 'l': bar.length, 'parent': -1,
+               's': 0.0, 'point': np.zeros(2), 'phi0': 0.0, 'sign': 0.0, 'offset': 0.0,
+               'schedule': None}
+        if isinstance(c, Hinge):
+            if abs(abs(c.axis[2]) - 1.0) > 1e-12:
+                raise ValueError(f'bars[{k}]: hinge axis {c.axis.tolist()} is not along z')
+            rod.update(sign=float(np.sign(c.axis[2])), offset=c.offset, schedule=c.schedule)
+            if c.on_hub:
+                direction = c.dcm_BS[:, 0]
+                rod.update(point=np.asarray(c.point_B[:2], float),
+                           phi0=float(np.arctan2(direction[1], direction[0])))
+                _planar_point(k, c.point_B, direction)
+            else:
+                parent = scenario.bars[c.parent_index]
+                rod.update(parent=c.parent_index,
+                           s=parent.length * c.node / (parent.n_nodes - 1))
+        else:
+            direction = c.dcm_BS[:, 0]
+            _planar_point(k, c.point_B, direction)
+            rod.update(point=np.asarray(c.point_B[:2], float),
+                       phi0=float(np.arctan2(direction[1], direction[0])))
+        bars.append(rod)
+    return bars
+
+
+def _planar_point(k, point, direction):
+    if abs(point[2]) > 1e-12 or abs(direction[2]) > 1e-12:
+        raise ValueError(f'bars[{k}]: root point {point.tolist()} or direction '
+                         f'{direction.tolist()} is out of the hub x-y plane')
+
+
+def tree_momentum(bars, I_hub, t, psi_dot, rates_on):
+    """Angular momentum [kg m^2/s] about the hub centre at ``t`` [s] with the hub at ``psi = 0``.
+
+    ``psi_dot`` [rad/s]: the hub rate; ``rates_on``: whether the hinges turn at their
+    schedules' rates (else they are held). A rod with root ``c``, direction angle ``phi`` and
+    inertial rates ``c_dot``, ``phi_dot`` contributes
+    ``m [c x c_dot + (l/2)(c x e_perp phi_dot + e x c_dot) + l^2/3 phi_dot]``.
+    """
+    H = I_hub * psi_dot
+    kin = []
+    for rod in bars:
+        beta, beta_dot = 0.0, 0.0
+        if rod['schedule'] is not None:
+            th, th_d, _ = rod['schedule'].evaluate(t)
+            beta = rod['sign'] * (rod['offset'] + th)
+            beta_dot = rod['sign'] * th_d if rates_on else 0.0
+        if rod['parent'] < 0:
+            c = rod['point']
+            c_dot = psi_dot * np.array([-c[1], c[0]])
+            phi, phi_dot = rod['phi0'] + beta, psi_dot + beta_dot
+        else:
+            cp, cp_dot, phip, phip_dot = kin[rod['parent']]
+            ep = np.array([np.cos(phip), np.sin(phip)])
+            c = cp + rod['s'] * ep
+            c_dot = cp_dot + rod['s'] * phip_dot * np.array([-ep[1], ep[0]])
+            phi, phi_dot = phip + beta, phip_dot + beta_dot
+        kin.append((c, c_dot, phi, phi_dot))
+        e = np.array([np.cos(phi), np.sin(phi)])
+        ep = np.array([-e[1], e[0]])
+        m, length = rod['m'], rod['l']
+        H += m * (_cross2(c, c_dot) + 0.5 * length * (_cross2(c, ep) * phi_dot
+                                                      + _cross2(e, c_dot))
+                  + length * length / 3.0 * phi_dot)
+    return H
+
+
+def _cross2(a, b):
+    return a[0] * b[1] - a[1] * b[0]
+
+
+def tree_hub_angle_history(scenario, t, panels_per_second=2.0):
+    """Return the rigid tree's hub angle [rad] at the times ``t`` (1-D, increasing) [s].
+
+    For a hub whose centre is fixed, turning freely from zero momentum, with a planar tree
+    (``_planar_bars``; ValueError otherwise). ``psi_dot = -H(0, theta_dot) / H(1, 0)``,
+    integrated by 8-point Gauss-Legendre on panels of at most ``1 / panels_per_second`` s
+    that break at every schedule's start and end (the rates' kinks).
+    """
+    bars = _planar_bars(scenario)
+    I_hub = float(scenario.hub.inertia_B[2, 2])
+    t = np.asarray(t, dtype=float)
+    breaks = {0.0, float(t[-1])}
+    for rod in bars:
+        d = rod['schedule'].to_dict() if rod['schedule'] is not None else {}
+        for key in ('start',):
+            if key in d:
+                breaks.add(float(d[key]))
+                if 'duration' in d:
+                    breaks.add(float(d[key] + d['duration']))
+    nodes, weights = np.polynomial.legendre.leggauss(8)
+
+    def rate(x):
+        return -tree_momentum(bars, I_hub, x, 0.0, True) / tree_momentum(bars, I_hub, x, 1.0,
+                                                                          False)
+
+    def integral(a, b):
+        if b <= a:
+            return 0.0
+        pts = sorted(v for v in breaks if a < v < b)
+        edges = [a] + pts + [b]
+        total = 0.0
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            n = max(1, int(np.ceil((hi - lo) * panels_per_second)))
+            for i in range(n):
+                x0 = lo + (hi - lo) * i / n
+                x1 = lo + (hi - lo) * (i + 1) / n
+                half = 0.5 * (x1 - x0)
+                total += half * sum(w * rate(x0 + half * (z + 1.0))
+                                    for z, w in zip(nodes, weights))
+        return total
+
+    out = np.zeros(t.size)
+    prev_t, acc = 0.0, 0.0
+    for i, ti in enumerate(t):
+        acc += integral(prev_t, float(ti))
+        out[i] = acc
+        prev_t = float(ti)
+    return out
