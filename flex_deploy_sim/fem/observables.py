@@ -188,11 +188,12 @@ def tip_deflection(model, state, angles):
 def tip_deflections(model, state, angles):
     """Elastic deflection of every bar's tip [m], in the hub frame, shape (n_bars,).
 
-    As :func:`tip_deflection` for each bar: its tip's offset from the rigid structure's
-    (same hub pose and hinge angles), along ``axis x e_bar`` with ``e_bar`` the rigid bar's
-    direction and ``axis`` the axis, in B, of the nearest hinge at or below the bar on its
-    path to the hub (the deployment axis for a bar with none). NaN without a hub, or where
-    the bar lies along that axis.
+    As :func:`tip_deflection`, for each bar: its tip's offset from where the rigid structure
+    (same hub pose and hinge angles) puts it, along ``deploy_axis_B x e_bar`` with
+    ``e_bar`` the rigid bar's direction; positive in the sense of positive rotation about
+    the deployment axis (so the two wings of a mirror-symmetric pair bend with opposite
+    signs). The last bar's entry is ``tip_deflection`` of a chain. NaN without a hub, or
+    for a bar along the deployment axis.
     """
     n_bars = len(model.bar_nodes)
     if not model.has_hub:
@@ -202,16 +203,8 @@ def tip_deflections(model, state, angles):
     out = np.full(n_bars, np.nan)
     for k in range(n_bars):
         p = int(model.bar_tips[k])
-        axis = model.deploy_axis_B
-        j = k
-        while j >= 0:
-            if model.bar_hinge[j] >= 0:
-                h = model.hinges[model.bar_hinge[j]]
-                axis = h.axis_inner if h.on_hub else Q[h.inner_tip] @ h.axis_S
-                break
-            j = model.bar_parent[j]
         delta_B = R_hub.T @ (state.x[p] - state.x[0]) - d[p]
-        perp = cross(axis, Q[p][:, 0])
+        perp = cross(model.deploy_axis_B, Q[p][:, 0])
         nrm = np.linalg.norm(perp)
         if nrm >= 1e-12:
             out[k] = float(delta_B @ perp / nrm)

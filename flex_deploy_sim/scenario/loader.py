@@ -1187,13 +1187,17 @@ def reduced_refusal(scenario, method):
         return (f'{head} needs a free hub rotation (a prescribed one turns the structure away '
                 f'from the configuration of its modes); hub.rotation.mode is '
                 f'{hub.rotation_mode!r} (valid: free)', 'hub.rotation.mode')
-    if len(scenario.bars) > 1:
-        return (f'{head} needs one bar, bars[0] (seed Part I: a hub with one beam); the '
-                f'scenario has {len(scenario.bars)}, bars[1].connection.type is hinge (a '
-                f'hinge turns the outer bar away from the configuration of the modes, and the '
-                f'hinge torques would carry the residual the basis leaves out; valid: one bar '
-                f'with connection type {"clamp" if hub is not None else "free"})',
-                'bars[1].connection.type')
+    if len(scenario.bars) > 1 or isinstance(scenario.bars[0].connection, Hinge):
+        k = 1 if len(scenario.bars) > 1 else 0
+        kind = 'hinge' if isinstance(scenario.bars[k].connection, Hinge) else 'clamp'
+        shape = 'a tree of bars' if not scenario.is_chain else 'a chain of bars'
+        return (f'{head} needs one bar, bars[0], clamped or free (seed Part I: a hub with '
+                f'one beam); the scenario has {len(scenario.bars)} bar(s), {shape}, '
+                f'bars[{k}].connection.type is {kind} (a hinge turns the outer bar away from '
+                f'the configuration of the modes, and the hinge torques would carry the '
+                f'residual the basis leaves out; another arm on the hub is not in the basis '
+                f'either; valid: one bar with connection type '
+                f'{"clamp" if hub is not None else "free"})', f'bars[{k}].connection.type')
     reduced = scenario.reduced
     if (method == 'projected' and hub is None and reduced is not None
             and reduced.frame == 'body'):
