@@ -267,8 +267,11 @@ def _rigid_error(name, overrides):
 
 
 def test_late_wing_rigid_hub_angle_is_the_zero_momentum_quadrature():
-    """wings_late, rigid: 1e-6 rad of the quadrature (peak 0.094 rad); dt^2 without rotary
-    inertia (measured 3.7e-7 and 9.4e-8 rad at dt 0.1 and 0.05 s)."""
+    """wings_late, rigid: 1e-6 rad of the quadrature (peak 0.094 rad).
+
+    Without the section rotary inertia (which the quadrature leaves out) the error falls as
+    dt^2: measured 3.7e-7 and 9.4e-8 rad at dt 0.1 and 0.05 s.
+    """
     err, peak = _rigid_error('wings_late', ['duration=130.0'])
     assert err < 1e-6 and peak > 0.09
     e1, _ = _rigid_error('wings_late', ['duration=130.0', 'solver.rotary_inertia=false'])

@@ -90,7 +90,7 @@ class HingeDef:
         return self.axis_S if self.Q_pre is None else self.Q_pre @ self.axis_S
 
     def rotation_inner(self, angle):
-        """The outer root's frame in the inner node's frame at hinge angle ``angle`` [rad]."""
+        """Return the outer root's frame in the inner node's frame at ``angle`` [rad]."""
         E = exp_so3(self.axis_S * (self.offset + angle))
         return E if self.Q_pre is None else self.Q_pre @ E
 

@@ -208,8 +208,8 @@ def tree_hub_angle_history(scenario, t, panels_per_second=2.0):
     nodes, weights = np.polynomial.legendre.leggauss(8)
 
     def rate(x):
-        return -tree_momentum(bars, I_hub, x, 0.0, True) / tree_momentum(bars, I_hub, x, 1.0,
-                                                                          False)
+        driven = tree_momentum(bars, I_hub, x, 0.0, True)
+        return -driven / tree_momentum(bars, I_hub, x, 1.0, False)
 
     def integral(a, b):
         if b <= a:
