@@ -37,7 +37,7 @@ ROS_PACKAGES = {'ament_flake8', 'rclpy', 'builtin_interfaces', 'rcl_interfaces',
                 'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs', 'ament_index_python',
                 'launch', 'launch_ros', 'tf2_msgs'}
 LOCAL = {'flex_deploy_sim', 'references', 'ros_harness', 'fault_harness', 'test_package',
-         'recording_samples',
+         'recording_samples', 'test_node',
          'conftest'}
 
 

@@ -26,6 +26,8 @@ strain_energy          [J]
 energy                 kinetic + strain + gravity-gradient potential [J]
 newton_iterations      Newton iterations of the step that produced the row
 step_cuts              step halvings of that step
+tip_deflection_<bar>   trees only (not chains): the elastic deflection of each bar's tip,
+                       hub frame [m] (``observables.tip_deflections``), one per bar by name
 =====================  =====================================================================
 
 The run takes ``round(duration / dt)`` steps (``Simulation.steps_for``) and streams: each
@@ -51,8 +53,17 @@ from flex_deploy_sim.simulation import Simulation
 from flex_deploy_sim.studies.common import add_scenario_arguments, open_for_writing
 
 
-def csv_header(n_hinges):
-    """Return the CSV column names for a structure with ``n_hinges`` hinges."""
+def tip_columns(scenario):
+    """Return the bar names whose tip deflections a tree's CSV adds (none for a chain)."""
+    return () if scenario.is_chain else tuple(bar.name for bar in scenario.bars)
+
+
+def csv_header(n_hinges, tip_bars=()):
+    """Return the CSV column names for ``n_hinges`` hinges (and a tree's ``tip_bars``).
+
+    A chain's columns are the prefix of a tree's: the per-bar tip deflections of a tree
+    (``tip_columns``) come last.
+    """
     cols = ['t', 'hub_angle', 'hub_rate']
     cols += [f'hinge_{k + 1}' for k in range(n_hinges)]
     cols += [f'hinge_rate_{k + 1}' for k in range(n_hinges)]
@@ -60,6 +71,7 @@ def csv_header(n_hinges):
     cols += ['hinge_error', 'tip_deflection', 'tip_x', 'tip_y', 'tip_z', 'linear_momentum',
              'angular_momentum', 'angular_momentum_norm', 'kinetic_energy', 'strain_energy',
              'energy', 'newton_iterations', 'step_cuts']
+    cols += [f'tip_deflection_{name}' for name in tip_bars]
     return cols
 
 
@@ -73,7 +85,8 @@ def csv_row(sim, obs):
             + [obs.hinge_error, obs.tip_deflection, tip[0], tip[1], tip[2],
                float(np.linalg.norm(obs.linear_momentum_N)), float(L @ axis_N),
                float(np.linalg.norm(L)), obs.kinetic_energy, obs.strain_energy, obs.energy,
-               obs.newton_iterations, obs.step_cuts])
+               obs.newton_iterations, obs.step_cuts]
+            + ([] if sim.scenario.is_chain else list(obs.tip_deflections)))
 
 
 class _Progress:
@@ -111,7 +124,8 @@ def check_finite_row(row, header):
     """
     for name, value in zip(header, row):
         value = float(value)
-        if math.isfinite(value) or (math.isnan(value) and name in UNDEFINED_COLUMNS):
+        if math.isfinite(value) or (math.isnan(value) and (
+                name in UNDEFINED_COLUMNS or name.startswith('tip_deflection_'))):
             continue
         t = float(row[0])
         raise NonFiniteError(f'the run gave a non-finite {name} ({value!r}) at t = {t:.6g} s; '
@@ -140,6 +154,7 @@ class RunSummary:
     seen), ``last`` (the last row), the hub angle's ``hub_min`` and ``hub_max`` [rad], the
     peak ``|tip deflection|`` (``tip_peak`` [m], signed, at ``tip_peak_t`` [s]; None when
     no tip deflection was finite), ``torque_peak`` (per hinge, peak ``|torque|`` [N m]),
+    ``bar_tip_peak`` (a tree's: per bar, peak ``|tip deflection|`` [m], NaN if never finite),
     ``hinge_error_max`` [rad], and ``newton_mean``, the mean Newton iterations of the rows
     after the first. NaN propagates into the extremes as in numpy.
     """
@@ -151,6 +166,9 @@ class RunSummary:
         self._hinge_error = 3 + 3 * n
         self._tip = 4 + 3 * n
         self._newton = len(csv_header(n)) - 2
+        # A tree's per-bar tip deflections follow the chain's columns (``csv_header``).
+        self._bar_tips = len(csv_header(n))
+        self.bar_tip_peak = []
         self.rows = 0
         self.last = None
         self.hub_min = math.inf
@@ -179,6 +197,13 @@ class RunSummary:
         self.hinge_error_max = _nan_max(self.hinge_error_max, float(row[self._hinge_error]))
         if self.rows:
             self._newton_sum += float(row[self._newton])
+        tips = row[self._bar_tips:]
+        if not self.bar_tip_peak:
+            self.bar_tip_peak = [math.nan] * len(tips)
+        for j, v in enumerate(tips):
+            v = abs(float(v))
+            if not math.isnan(v) and not v <= self.bar_tip_peak[j]:
+                self.bar_tip_peak[j] = v
         self.rows += 1
         self.last = row
 
@@ -334,14 +359,14 @@ def stream_batch(scenario, overrides=None, csv_path=None, quiet=False, mcap_path
         recording = BatchRecording(sim, mcap_path, {'scenario_overrides': list(overrides or [])},
                                    overwrite=overwrite, flush_period=flush_period)
     try:
-        table = CsvOutput(csv_path, csv_header(n_hinges), flush_period) if csv_path else None
+        header = csv_header(n_hinges, tip_columns(sim.scenario))
+        table = CsvOutput(csv_path, header, flush_period) if csv_path else None
     except RecordingError:
         if recording is not None:       # created by this run, holding no sample: remove it
             recording.close()
             _remove(recording.path)
         raise
     progress = _Progress(sim.scenario.duration, not quiet)
-    header = csv_header(n_hinges)
 
     def on_sample(obs):
         row = csv_row(sim, obs)
@@ -434,8 +459,13 @@ def _summary(sim, summary, wall, csv_path):
         lines.append(f'  peak |tip deflection| {summary.tip_peak:+.6g} m at '
                      f't = {summary.tip_peak_t:g} s')
     for j in range(n_hinges):
-        lines.append(f'  hinge {j + 1}: final angle {last[f"hinge_{j + 1}"]:.6f} rad, '
-                     f'peak |torque| {summary.torque_peak[j]:.6g} N m')
+        lines.append(f'  hinge {j + 1} ({sim.model.hinge_names[j]}): final angle '
+                     f'{last[f"hinge_{j + 1}"]:.6f} rad, peak |torque| '
+                     f'{summary.torque_peak[j]:.6g} N m')
+    if summary.bar_tip_peak:
+        lines.append('  peak |tip deflection| per bar: ' + ', '.join(
+            f'{name} {v:.6g} m' for name, v in zip(tip_columns(sim.scenario),
+                                                   summary.bar_tip_peak)))
     lines.append(f'  largest hinge error {summary.hinge_error_max:.3g} rad; Newton iterations '
                  f'per sample mean {summary.newton_mean:.2f}' if summary.rows > 1 else '')
     if csv_path:

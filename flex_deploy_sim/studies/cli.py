@@ -14,7 +14,8 @@ Sub-commands:
   (:mod:`flex_deploy_sim.studies.modes_command`).
 - ``study part1``: the seed report's Part I study (:mod:`flex_deploy_sim.studies.part1`);
   ``study part2`` its Part II studies; ``study hold`` the hub torque that holds the attitude
-  during a deployment (:mod:`flex_deploy_sim.studies.hold`).
+  during a deployment (:mod:`flex_deploy_sim.studies.hold`); ``study wings`` two wings, one
+  late (:mod:`flex_deploy_sim.studies.wings`).
 - ``plot RUN``: one figure of a run's CSV or MCAP (:mod:`flex_deploy_sim.studies.plot`).
 - ``animate RUN.mcap|SCENARIO --out FILE``: a GIF or MP4 of the structure moving
   (:mod:`flex_deploy_sim.studies.animate`).
@@ -41,6 +42,7 @@ from flex_deploy_sim.studies import part2
 from flex_deploy_sim.studies import plot
 from flex_deploy_sim.studies import sweep
 from flex_deploy_sim.studies import warm_up
+from flex_deploy_sim.studies import wings
 
 
 def _cmd_info(args):
@@ -232,6 +234,7 @@ def build_parser():
     part1.add_parser(studies)
     hold.add_parser(studies)
     part2.add_parser(studies)
+    wings.add_parser(studies)
     return parser
 
 

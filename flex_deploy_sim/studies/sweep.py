@@ -56,7 +56,7 @@ import numpy as np
 from flex_deploy_sim import __version__
 from flex_deploy_sim.errors import FlexDeployError, ScenarioError
 from flex_deploy_sim.scenario.loader import _parse_yaml, _split_key, Hinge, load_scenario
-from flex_deploy_sim.studies.batch import csv_header, run_batch
+from flex_deploy_sim.studies.batch import csv_header, run_batch, tip_columns
 from flex_deploy_sim.studies.common import add_scenario_arguments, prepare_output_dir
 
 EXIT_FAILED_RUNS = 3
@@ -243,7 +243,7 @@ def key_numbers(scenario, rows):
     value included), ``hub_angle_final`` [rad], ``peak_tip_deflection`` [m] (max |.|),
     ``peak_hinge_torque`` (list, one per hinge) [N m]; None where not finite.
     """
-    cols = csv_header(n_hinges(scenario))
+    cols = csv_header(n_hinges(scenario), tip_columns(scenario))
     data = np.array(rows, dtype=float).reshape(len(rows), len(cols))
     t = data[:, cols.index('t')]
     hub = data[:, cols.index('hub_angle')]
