@@ -643,24 +643,19 @@ def _internal(mc, s0, wk, trap, R_mid, f_int, m_int):
 
 # -- the reduced tangent -----------------------------------------------------------------------
 @_internal_only
-def _put(band, ri, cj, kl, v):
-    """Add ``v`` to entry (ri, cj) of the bordered-band matrix ``band = (ab, bcol, brow)``.
+def _put_border(bcol, brow, ri, cj, v):
+    """Add ``v`` to entry (ri, cj) of a tree's border, where ri or cj >= ``n_band``.
 
-    The leading ``n_band = ab.shape[0]`` rows and columns are banded (``band_factor``'s
-    storage); the border's columns (every row) are in ``bcol`` (n, n_border), its rows
-    (the band's columns) in ``brow`` (n_border, n_band). A chain has no border.
+    The bordered-band matrix: the leading ``n_band`` rows and columns are banded (``ab``,
+    ``band_factor``'s storage); the border's columns (every row) are in ``bcol``
+    (n, n_border), its rows (the band's columns) in ``brow`` (n_border, n_band). A chain has
+    no border.
     """
-    ab = band[0]
-    na = ab.shape[0]
-    if ri < na:
-        if cj < na:
-            ab[ri, cj - ri + kl] += v
-        else:
-            band[1][ri, cj - na] += v
-    elif cj < na:
-        band[2][ri - na, cj] += v
+    na = brow.shape[1]
+    if cj >= na:
+        bcol[ri, cj - na] += v
     else:
-        band[1][ri, cj - na] += v
+        brow[ri - na, cj] += v
 
 
 @_internal_only
@@ -719,7 +714,7 @@ def _bordered_factor(ab, kl, mult, piv, bcol, brow):
 def _add_block(maps, arm, p, q, B, band, kl, C):
     """Add the physical 6x6 block ``B`` at nodes (p, q) as ``T_p^T B T_q`` into ``band``.
 
-    ``band`` = ``(ab, bcol, brow)``: the band matrix and the border (``_put``).
+    ``band`` = ``(ab, bcol, brow)``: the band matrix and the border (``_put_border``).
 
     ``T_p`` maps the master's increments onto node p's: ``dx_p = dx_m - skew(arm_p) dth_m``,
     ``dth_p = dth_m``; rows carry the residual weights. ``maps`` = (``mc.master``,
@@ -728,6 +723,8 @@ def _add_block(maps, arm, p, q, B, band, kl, C):
     ``C`` (6, 6) is a work array.
     """
     master, dof_index, res_weights = maps
+    ab = band[0]
+    na = ab.shape[0]
     mp = master[p]
     mq = master[q]
     for i in range(6):
@@ -759,7 +756,10 @@ def _add_block(maps, arm, p, q, B, band, kl, C):
             cj = dof_index[mq, j]
             if cj < 0:
                 continue
-            _put(band, ri, cj, kl, wi * C[i, j])
+            if ri < na and cj < na:
+                ab[ri, cj - ri + kl] += wi * C[i, j]
+            else:
+                _put_border(band[1], band[2], ri, cj, wi * C[i, j])
 
 
 @_internal_only
@@ -841,6 +841,7 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
     e_R = step[12]
     x1, R1, W1, arm, r_x, m_in = wk[2], wk[3], wk[5], wk[8], wk[9], wk[11]
     kl = mc.kl
+    na = ab.shape[0]
     ab[:, :] = 0.0
     bcol[:, :] = 0.0
     brow[:, :] = 0.0
@@ -920,7 +921,10 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
                             v = Ke[e, 6 * a + i, 6 * b + j]
                             if i < 3 and j < 3:
                                 v += MG[i, j]
-                            _put(band, ri, cj, kl, wi * v)
+                            if ri < na and cj < na:
+                                ab[ri, cj - ri + kl] += wi * v
+                            else:
+                                _put_border(bcol, brow, ri, cj, wi * v)
             continue
         for a in range(3):
             for b in range(3):
@@ -1190,6 +1194,44 @@ def _predict(predictor, scheme, hub_fixed, s0, dt, c_ex, a_prev, A_prev, zx, zR)
             zx[0, c] = x0[0, c]
 
 
+@_internal_only
+def _border_solve(bcol, brow, piv, r, dz):
+    """Finish a bordered-band solve: ``dz`` holds ``A^-1 r_a`` in its leading rows.
+
+    ``z_b = S^-1 (r_b - C A^-1 r_a)``, then ``z_a = A^-1 r_a - Y z_b``
+    (``_bordered_factor``'s factors).
+    """
+    na = brow.shape[1]
+    nb = brow.shape[0]
+    # The border (``_bordered_factor``): z_b = S^-1 (r_b - C A^-1 r_a), z_a -= Y z_b.
+    zb = np.empty(nb)
+    for i in range(nb):
+        acc = r[na + i]
+        for m in range(na):
+            acc -= brow[i, m] * dz[m]
+        zb[i] = acc
+    for k in range(nb):
+        p = piv[0, na + k] - na
+        if p != k:
+            tmp = zb[k]
+            zb[k] = zb[p]
+            zb[p] = tmp
+        for i in range(k + 1, nb):
+            zb[i] -= bcol[na + i, k] * zb[k]
+    for k in range(nb - 1, -1, -1):
+        acc = zb[k]
+        for j in range(k + 1, nb):
+            acc -= bcol[na + k, j] * zb[j]
+        zb[k] = acc / bcol[na + k, k]
+    for i in range(na):
+        acc = dz[i]
+        for j in range(nb):
+            acc -= bcol[i, j] * zb[j]
+        dz[i] = acc
+    for i in range(nb):
+        dz[na + i] = zb[i]
+
+
 @_inline
 def _solve_into(kl, factor, ok, r, dz):
     """``dz = -K^-1 r`` with the factors, or NaN when the factorisation failed."""
@@ -1199,35 +1241,8 @@ def _solve_into(kl, factor, ok, r, dz):
     ab, mult, piv, bcol, brow = factor[0], factor[1], factor[2], factor[5], factor[6]
     na = ab.shape[0]
     band_solve(ab, na, kl, mult, piv, r, dz)
-    nb = brow.shape[0]
-    if nb > 0:
-        # The border (``_bordered_factor``): z_b = S^-1 (r_b - C A^-1 r_a), z_a -= Y z_b.
-        zb = np.empty(nb)
-        for i in range(nb):
-            acc = r[na + i]
-            for m in range(na):
-                acc -= brow[i, m] * dz[m]
-            zb[i] = acc
-        for k in range(nb):
-            p = piv[0, na + k] - na
-            if p != k:
-                tmp = zb[k]
-                zb[k] = zb[p]
-                zb[p] = tmp
-            for i in range(k + 1, nb):
-                zb[i] -= bcol[na + i, k] * zb[k]
-        for k in range(nb - 1, -1, -1):
-            acc = zb[k]
-            for j in range(k + 1, nb):
-                acc -= bcol[na + k, j] * zb[j]
-            zb[k] = acc / bcol[na + k, k]
-        for i in range(na):
-            acc = dz[i]
-            for j in range(nb):
-                acc -= bcol[i, j] * zb[j]
-            dz[i] = acc
-        for i in range(nb):
-            dz[na + i] = zb[i]
+    if brow.shape[0] > 0:
+        _border_solve(bcol, brow, piv, r, dz)
     for i in range(dz.shape[0]):
         dz[i] = -dz[i]
 
