@@ -143,8 +143,9 @@ class CompiledPath:
     Attributes:
         mc: the ``CompiledModel``; ``kept``: the arrays the compiled step keeps its tangent
             in for ``solver.tangent_reuse`` (band, multipliers, pivots (n_free, ...), element
-            tangents (n_el, 18, 18), element rotations (2, n_el, 3, 3), and the border of a
-            tree's hub: its columns (n_free, n_border) and rows (n_border, n_band)).
+            tangents (n_el, 18, 18), element rotations (2, n_el, 3, 3)); ``border``: a
+            tree's, the hub's columns (n_free, n_border) and rows (n_border, n_band) of the
+            tangent and then their factors (None for a chain).
     """
 
     def __init__(self, stepper):
@@ -166,7 +167,9 @@ class CompiledPath:
         n_el = self.mc.elements.shape[0]
         self.kept = (np.zeros((na, 3 * kl + 1)), np.zeros((na, kl)),
                      np.zeros((2, n), dtype=np.int64), np.zeros((n_el, 18, 18)),
-                     np.zeros((2, n_el, 3, 3)), np.zeros((n, n - na)), np.zeros((n - na, na)))
+                     np.zeros((2, n_el, 3, 3)))
+        # A tree's border (None for a chain): written by every factorisation, kept with it.
+        self.border = None if n == na else (np.zeros((n, n - na)), np.zeros((n - na, na)))
         # The kept factor's validity: the step it was built for [s] (None: no kept factor)
         # and the converged steps since.
         self._factor_dt = None
@@ -214,7 +217,8 @@ class CompiledPath:
         use_kept = bool(reuse and self._factor_dt == dt and self._factor_age <= reuse)
         hist = self._hist
         code, its, n_fresh, turn, nodes, R1, G1, K1 = step_kernels.newton_step(
-            self._mc_fields, state0, step, self.kept, use_kept, hist, self._differenced)
+            self._mc_fields, state0, step, self.kept, use_kept, hist, self._differenced,
+            self.border)
         stepper.n_factorisations += n_fresh
         if reuse and n_fresh:
             # The compiled step keeps its factor in self.kept (band, multipliers, pivots).

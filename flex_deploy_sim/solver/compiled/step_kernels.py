@@ -711,10 +711,11 @@ def _bordered_factor(ab, kl, mult, piv, bcol, brow):
 
 
 @_internal_only
-def _add_block(maps, arm, p, q, B, band, kl, C):
-    """Add the physical 6x6 block ``B`` at nodes (p, q) as ``T_p^T B T_q`` into ``band``.
+def _add_block(maps, arm, p, q, B, ab, kl, C, border):
+    """Add the physical 6x6 block ``B`` at nodes (p, q) as ``T_p^T B T_q`` into ``ab``.
 
-    ``band`` = ``(ab, bcol, brow)``: the band matrix and the border (``_put_border``).
+    ``border``: None for a chain, else a tree's ``(bcol, brow)`` (``_put_border``): an
+    argument, so that numba compiles the chain's version without the border's branch.
 
     ``T_p`` maps the master's increments onto node p's: ``dx_p = dx_m - skew(arm_p) dth_m``,
     ``dth_p = dth_m``; rows carry the residual weights. ``maps`` = (``mc.master``,
@@ -723,7 +724,6 @@ def _add_block(maps, arm, p, q, B, band, kl, C):
     ``C`` (6, 6) is a work array.
     """
     master, dof_index, res_weights = maps
-    ab = band[0]
     na = ab.shape[0]
     mp = master[p]
     mq = master[q]
@@ -756,10 +756,12 @@ def _add_block(maps, arm, p, q, B, band, kl, C):
             cj = dof_index[mq, j]
             if cj < 0:
                 continue
-            if ri < na and cj < na:
+            if border is None:
+                ab[ri, cj - ri + kl] += wi * C[i, j]
+            elif ri < na and cj < na:
                 ab[ri, cj - ri + kl] += wi * C[i, j]
             else:
-                _put_border(band[1], band[2], ri, cj, wi * C[i, j])
+                _put_border(border[0], border[1], ri, cj, wi * C[i, j])
 
 
 @_internal_only
@@ -821,7 +823,7 @@ def _rotate_kept(el, R0, R1, trap, kept_Ke, kept_R, Ke):
 
 
 @_inline
-def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
+def _assemble(mc, s0, step, wk, buf, factor, turned, differenced, border):
     """Assemble and factorise the row-weighted reduced tangent at ``wk``; False if singular.
 
     ``buf`` = ``(Ke, xe0, Re0, xe1, Re1)``: work arrays; ``factor`` = ``(ab, mult, piv,
@@ -834,8 +836,7 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
     closed-form tangents (``newton_step`` says why it is an argument).
     """
     Ke, xe0, Re0, xe1, Re1 = buf
-    ab, mult, piv, kept_Ke, kept_R, bcol, brow = factor
-    band = (ab, bcol, brow)
+    ab, mult, piv, kept_Ke, kept_R = factor
     x0, R0, v0, W0, a0, A0, G0s, K0s, H0, arm0, ab0, Ab0 = s0
     dt = step[0]
     e_R = step[12]
@@ -843,8 +844,9 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
     kl = mc.kl
     na = ab.shape[0]
     ab[:, :] = 0.0
-    bcol[:, :] = 0.0
-    brow[:, :] = 0.0
+    if border is not None:
+        border[0][:, :] = 0.0
+        border[1][:, :] = 0.0
     trap = mc.scheme != 1
     beta, gamma, alpha_m, alpha_f = mc.newmark
     # d a / d x and d v / d x of the end-point schemes (trapezoidal: 4/dt^2 and 2/dt).
@@ -921,10 +923,12 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
                             v = Ke[e, 6 * a + i, 6 * b + j]
                             if i < 3 and j < 3:
                                 v += MG[i, j]
-                            if ri < na and cj < na:
+                            if border is None:
+                                ab[ri, cj - ri + kl] += wi * v
+                            elif ri < na and cj < na:
                                 ab[ri, cj - ri + kl] += wi * v
                             else:
-                                _put_border(bcol, brow, ri, cj, wi * v)
+                                _put_border(border[0], border[1], ri, cj, wi * v)
             continue
         for a in range(3):
             for b in range(3):
@@ -936,7 +940,7 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
                     B[i, i] += c_M * m
                     for j in range(3):
                         B[i, j] += G[i, j] * m
-                _add_block(maps, arm, el[e, a], el[e, b], B, band, kl, C)
+                _add_block(maps, arm, el[e, a], el[e, b], B, ab, kl, C, border)
     # Rotational inertia blocks of every node, the hub's mass, the clamp-offset term.
     P = x1.shape[0]
     J = mc.J_nodes
@@ -980,7 +984,7 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
                 for j in range(3):
                     B[i, j] += G[i, j] * mc.hub_mass
         # Rotation-only blocks (and the hub's, a master) map onto the master unchanged.
-        _add_block(maps, arm, mc.master[p], mc.master[p], B, band, kl, C)
+        _add_block(maps, arm, mc.master[p], mc.master[p], B, ab, kl, C, border)
     for p in range(P):
         m = mc.master[p]
         if m == p:
@@ -993,8 +997,12 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced):
         for i in range(3):
             for j in range(3):
                 B[3 + i, 3 + j] = c_arm * T2[i, j]
-        _add_block(maps, arm, m, m, B, band, kl, C)
-    return _bordered_factor(ab, kl, mult, piv, bcol, brow)
+        _add_block(maps, arm, m, m, B, ab, kl, C, border)
+    if border is None:
+        ok = band_factor(ab, ab.shape[0], kl, mult, piv)
+    else:
+        ok = _bordered_factor(ab, kl, mult, piv, border[0], border[1])
+    return ok
 
 
 # -- the slave maps at the step's end ---------------------------------------------------------
@@ -1233,16 +1241,15 @@ def _border_solve(bcol, brow, piv, r, dz):
 
 
 @_inline
-def _solve_into(kl, factor, ok, r, dz):
+def _solve_into(kl, factor, ok, r, dz, border):
     """``dz = -K^-1 r`` with the factors, or NaN when the factorisation failed."""
     if not ok:
         dz[:] = np.nan
         return
-    ab, mult, piv, bcol, brow = factor[0], factor[1], factor[2], factor[5], factor[6]
-    na = ab.shape[0]
-    band_solve(ab, na, kl, mult, piv, r, dz)
-    if brow.shape[0] > 0:
-        _border_solve(bcol, brow, piv, r, dz)
+    ab, mult, piv = factor[0], factor[1], factor[2]
+    band_solve(ab, ab.shape[0], kl, mult, piv, r, dz)
+    if border is not None:
+        _border_solve(border[0], border[1], piv, r, dz)
     for i in range(dz.shape[0]):
         dz[i] = -dz[i]
 
@@ -1282,7 +1289,7 @@ def _result(code, its, n_fresh, wk, R0, deploy_axis):
 
 
 @njit(cache=True)
-def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced):
+def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border):
     """Run the Newton iteration of one step; return ``(code, its, n_fresh, turn, ...)``.
 
     ``mc_fields``: the fields of the ``CompiledModel`` as a plain tuple (numba types a plain
@@ -1304,8 +1311,11 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced):
     at the instant where the equations hold, and the extrapolated predictor's factor and
     previous accelerations (``compiled.path.CompiledPath.try_step`` builds both).
 
-    ``kept`` is the (band, multipliers, pivots, ..., border) factor kept from earlier steps
-    (``CompiledPath.kept``): used when
+    ``border``: None for a chain, else the border of a tree's bordered-band tangent
+    ``(bcol, brow)`` (``_bordered_factor``), kept with ``kept`` (an argument, as
+    ``differenced``: the chain's step is compiled without the border's code).
+
+    ``kept`` is the (band, multipliers, pivots) factor kept from earlier steps: used when
     ``use_kept`` (``solver.tangent_reuse``), and overwritten by every fresh factorisation
     when ``mc.tangent_reuse > 0``. ``hist`` receives the residual norms (a count of them
     is ``iterations + 1``, or ``+ 2`` after the increment test). ``code`` is one of the
@@ -1357,8 +1367,7 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced):
     else:
         na = mc.n_band
         own = (np.empty((na, 3 * mc.kl + 1)), np.empty((na, mc.kl)),
-               np.empty((2, n), np.int64), np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)),
-               np.empty((n, n - na)), np.empty((n - na, na)))
+               np.empty((2, n), np.int64), np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)))
     dz = np.empty(n)
     iw = mc.inc_weights
     _predict(mc.predictor, mc.scheme, mc.hub_fixed, s0, dt, c_ex, a_prev, A_prev, wk[0],
@@ -1406,7 +1415,7 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced):
                 # Turned: the kept element tangents turned with the elements, the rest of
                 # the tangent (inertia, loads, clamp terms) exact here: refactorised once a
                 # step.
-                ok = _assemble(mc, s0, step, wk, buf, own, turned, differenced)
+                ok = _assemble(mc, s0, step, wk, buf, own, turned, differenced, border)
                 if turned:
                     refresh = False
                 else:
@@ -1416,7 +1425,7 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced):
                 elif mc.tangent_reuse > 0 or mc.once_per_step:
                     have_kept = True
                     kept_ok = ok
-            _solve_into(mc.kl, own, ok, wk[15], dz)
+            _solve_into(mc.kl, own, ok, wk[15], dz, border)
             good = _all_finite(dz)
             if good:
                 _apply(mc.dof_index, wk[0], wk[1], dz, wn[0], wn[1])
