@@ -528,9 +528,13 @@ def test_recording_round_trip(ros, tmp_path):
     by_topic = {topic: key for key, topic in names.items()}
     tf_stamps = []                      # /tf: no tf2_msgs here (test_tf.py decodes it)
     assert channels['/tf'].metadata['topic_type_hash'] == TF_HASH
+    static = []                         # /tf_static: one message, with the first sample
     for topic, msg_type, log_ns, data, _ in read_messages(path):
         if topic == '/tf':
             tf_stamps.append(log_ns)
+            continue
+        if topic == '/tf_static':
+            static.append(log_ns)
             continue
         key = by_topic[topic]
         recorded[key].append((log_ns, deserialize_message(data, _msg_class(msg_type))))
@@ -547,6 +551,9 @@ def test_recording_round_trip(ros, tmp_path):
     # The samples without a header share the stamps of the sample topics.
     assert ([t for t, _ in recorded['modal_amplitudes']]
             == [t for t, _ in recorded['joint_states']] == tf_stamps)
+    assert static == tf_stamps[:1]
+    assert channels['/tf_static'].metadata['topic_type_hash'] == TF_HASH
+    assert 'transient_local' in channels['/tf_static'].metadata['offered_qos_profiles']
     assert [m.position[0] for _, m in recorded['targets']] == [0.2]
     assert [list(m.data) for _, m in recorded['array']] == [[1.0, 2.0]]
     assert recorded['targets'][0][0] >= messages.seconds_to_ns(2.0)

@@ -36,11 +36,11 @@ def _record(tmp_path, scenario, overrides):
     return path
 
 
-def _decoded_with_rosbags(path):
+def _decoded_with_rosbags(path, topic='/tf'):
     store = get_typestore(Stores.ROS2_JAZZY)
     out = {}
     with AnyReader([Path(path)], default_typestore=store) as reader:
-        connections = [c for c in reader.connections if c.topic == '/tf']
+        connections = [c for c in reader.connections if c.topic == topic]
         assert [c.msgtype for c in connections] == [tf_frames.TF_TYPE]
         for connection, log_ns, raw in reader.messages(connections=connections):
             msg = reader.deserialize(raw, connection.msgtype)
@@ -113,6 +113,80 @@ def test_in_orbit_the_inertial_frame_turns_at_the_orbit_rate(tmp_path):
         angle = -n * ns * 1e-9
         np.testing.assert_allclose(q, [0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)],
                                    atol=1e-12)
+
+
+def _tree(tf, static):
+    """Return ``{child: parent}`` over /tf and /tf_static; every child has one parent."""
+    parents = {}
+    for frames in list(tf.values()) + list(static.values()):
+        for child, (parent, _, _, _) in frames.items():
+            assert parents.setdefault(child, parent) == parent, child
+    return parents
+
+
+@pytest.mark.parametrize('scenario, mounts, alias', [
+    ('case1_2bar_L1_iratio5', ['bar1_mount'], 'inertial'),
+    ('case2_2bar_L1_mratio02', ['bar1_mount'], 'lvlh'),
+    ('wings_late', ['bar1_mount', 'bar3_mount'], 'inertial'),
+    ('mast_array', ['mast_mount'], 'inertial')])
+def test_tf_static_and_tf_make_one_tree_rooted_at_the_world_frame(tmp_path, scenario, mounts,
+                                                                  alias):
+    """/tf_static and /tf, decoded by rosbags, make one tree rooted at the world frame.
+
+    /tf_static comes once: the world frame's alias (N, or O in orbit) and the hub mounts
+    (the clamp or the hub hinge's angle-0 frame, from the scenario); with /tf every frame
+    has one parent and reaches the world frame.
+    """
+    from flex_deploy_sim.fem.rotations import quat_from_dcm
+    from flex_deploy_sim.scenario.loader import load_scenario
+    n_bars = len(load_scenario(scenario).bars)
+    path = _record(tmp_path, scenario, [f'bars[{k}].elements=1' for k in range(n_bars)]
+                   + ['solver.dt=0.5', 'duration=2.0'])
+    static = _decoded_with_rosbags(path, '/tf_static')
+    tf = _decoded_with_rosbags(path)
+    assert list(static) == sorted(tf)[:1]            # one message, with the first sample
+    frames = next(iter(static.values()))
+    assert sorted(frames) == sorted([alias] + mounts)
+    assert frames[alias][0] == 'world'
+    assert frames[alias][2:] == ([0.0] * 3, [0.0, 0.0, 0.0, 1.0])
+    sc = load_scenario(scenario)
+    for bar in sc.bars:
+        name = f'{bar.name}_mount'
+        if name in frames:
+            parent, _, translation, q = frames[name]
+            assert parent == 'hub'
+            np.testing.assert_allclose(translation, bar.connection.point_B, atol=1e-15)
+            np.testing.assert_allclose(q, quat_from_dcm(bar.connection.dcm_BS), atol=1e-15)
+    parents = _tree(tf, static)
+    for child in parents:
+        seen, frame = set(), child
+        while frame != 'world':
+            assert frame not in seen and frame in parents, child
+            seen.add(frame)
+            frame = parents[frame]
+
+
+def test_frame_names_are_parameters_and_each_names_one_frame():
+    """FrameNames from the node's parameters; a shared id is refused naming both users."""
+    from flex_deploy_sim.ros.node_parameters import frame_names, NodeConfigError
+    from flex_deploy_sim.scenario.loader import load_scenario
+    sc = load_scenario('wings_late')
+    cfg = {'frame_id': 'w', 'hub_frame_id': 'b', 'inertial_frame_id': 'n',
+           'orbit_frame_id': 'o', 'bar_frame_prefix': 'sat1/'}
+    frames = frame_names(cfg, sc)
+    assert frames.all() == ('w', 'b', 'n', 'o') and frames.bar('bar3', 'mount') == \
+        'sat1/bar3_mount'
+    statics = tf_frames.static_transforms(0, frames, sc)
+    assert [t[2:4] for t in statics] == [('w', 'n'), ('b', 'sat1/bar1_mount'),
+                                         ('b', 'sat1/bar3_mount')]
+    with pytest.raises(NodeConfigError, match="frame id 'w' would name 2 frames: parameter "
+                                              'frame_id and parameter hub_frame_id'):
+        frame_names(dict(cfg, hub_frame_id='w'), sc)
+    with pytest.raises(NodeConfigError, match="'bar1_root' would name 2 frames: parameter "
+                                              "hub_frame_id and bar 'bar1' \\(root\\)"):
+        frame_names(dict(cfg, hub_frame_id='bar1_root', bar_frame_prefix=''), sc)
+    with pytest.raises(NodeConfigError, match='parameter orbit_frame_id must not be empty'):
+        frame_names(dict(cfg, orbit_frame_id=''), sc)
 
 
 @pytest.mark.parametrize('names', [('w', 'a'), ('world', 'hub_x'), ('abc', 'defgh')])

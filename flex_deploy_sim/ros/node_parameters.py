@@ -31,6 +31,9 @@ PARAMETER_HELP = """parameters (set with --ros-args -p NAME:=VALUE or --params-f
   duration               exit after this much sim time [s]; 0.0 = run until stopped [0.0]
   auto_deploy            follow the scenario's hinge schedules, else hold [true]
   frame_id, hub_frame_id world and hub frame ids (read-only) [world, hub]
+  inertial_frame_id, orbit_frame_id
+                         N and the orbit frame O (read-only) [inertial, lvlh]
+  bar_frame_prefix       prefix of <bar>_root, _tip, _mount (read-only) ['']
   record_path            MCAP file or folder; empty = no recording (read-only) ['']
   record_overwrite       replace an existing recording there, else refuse (read-only) [false]
   record_flush_period    wall seconds between forced chunk ends of the recording; 0 = only
@@ -98,6 +101,15 @@ PARAMETERS = (
     ParameterSpec('frame_id', 'world', 'string',
                   'world frame id (N, or the orbit frame O in orbit)', read_only=True),
     ParameterSpec('hub_frame_id', 'hub', 'string', 'hub body frame id (B)', read_only=True),
+    ParameterSpec('inertial_frame_id', 'inertial', 'string',
+                  'inertial frame id (N; /tf_static alias of the world frame without an '
+                  'orbit, on /tf in orbit)', read_only=True),
+    ParameterSpec('orbit_frame_id', 'lvlh', 'string',
+                  'orbit frame id (O, LVLH; /tf_static alias of the world frame in orbit)',
+                  read_only=True),
+    ParameterSpec('bar_frame_prefix', '', 'string',
+                  "prefix of the bars' frame ids (<prefix><bar>_root, _tip, _mount)",
+                  read_only=True),
     ParameterSpec('record_path', '', 'string',
                   'MCAP file (.mcap) or bag folder to record to; empty = no recording',
                   read_only=True),
@@ -283,3 +295,32 @@ def checked_updates(params, dt):
 def parameter_strings(cfg):
     """Return the parameter values as strings (the recording's ``parameters`` metadata)."""
     return {name: str(value) for name, value in cfg.items()}
+
+
+def frame_names(cfg, scenario):
+    """Return the ``tf_frames.FrameNames`` of the node's parameters, checked.
+
+    Raises:
+        NodeConfigError: a frame id that is empty, or shared by two frames (each frame id
+            names one frame: world, hub, inertial, orbit, every bar's root, tip and mount).
+    """
+    from flex_deploy_sim.ros.tf_frames import FrameNames
+    frames = FrameNames(cfg['frame_id'], cfg['hub_frame_id'], cfg['inertial_frame_id'],
+                        cfg['orbit_frame_id'], cfg['bar_frame_prefix'])
+    named = {}
+    keys = ('frame_id', 'hub_frame_id', 'inertial_frame_id', 'orbit_frame_id')
+    for key, value in zip(keys, frames.all()):
+        if not value:
+            raise NodeConfigError(f'parameter {key} must not be empty')
+        named.setdefault(value, []).append(f'parameter {key}')
+    for bar in scenario.bars:
+        for end in ('root', 'tip', 'mount'):
+            named.setdefault(frames.bar(bar.name, end), []).append(
+                f'bar {bar.name!r} ({end})')
+    for value, users in named.items():
+        if len(users) > 1:
+            raise NodeConfigError(f'frame id {value!r} would name {len(users)} frames: '
+                                  f'{" and ".join(users)}; each frame needs its own id '
+                                  '(set frame_id, hub_frame_id, inertial_frame_id, '
+                                  'orbit_frame_id or bar_frame_prefix)')
+    return frames

@@ -236,9 +236,11 @@ class Outputs:
 
     def __init__(self, sim, frame_id='world', hub_frame_id='hub', names=None,
                  publishers=None, recorder=None, n_modes=4, recompute_angle=0.05,
-                 templates=True):
+                 templates=True, frames=None):
         self.sim = sim
         self.frame_id = frame_id
+        self.frames = frames or tf_frames.FrameNames(frame_id, hub_frame_id)
+        self.static_sent = False
         #: The diagnostic status name, ``'<node name>: solver'`` (the node sets its own).
         self.diagnostic_name = messages.DIAGNOSTIC_NAME
         self.hub_frame_id = hub_frame_id
@@ -265,10 +267,12 @@ class Outputs:
         self.has_hub = bool(model.has_hub)
         self.bar_names = tuple(bar.name for bar in sim.scenario.bars)
         self.names.setdefault('tf', tf_frames.TF_TOPIC)
+        self.names.setdefault('tf_static', tf_frames.TF_STATIC_TOPIC)
         if recorder is not None:
             for key in list(STATE_TOPICS) + list(COMMAND_TOPICS) + list(EVENT_TOPICS):
                 recorder.add_topic(self.names[key], topic_type(key), topic_qos(key))
             recorder.add_topic(self.names['tf'], tf_frames.TF_TYPE, TOPIC_QOS)
+            recorder.add_topic(self.names['tf_static'], tf_frames.TF_TYPE, LATCHED_QOS)
 
     # -- the one path every message takes
 
@@ -307,7 +311,7 @@ class Outputs:
         if key in LATCHED or (self.recorder is not None and self.recording_error is None):
             return True
         publisher = self.publishers.get(key)
-        if key == 'tf' and publisher is None:
+        if key in ('tf', 'tf_static') and publisher is None:
             return False                # no tf2_msgs to publish it with: recorded only
         return publisher is None or publisher.get_subscription_count() > 0
 
@@ -366,7 +370,13 @@ class Outputs:
         if self.wanted('tf'):
             self._send('tf', tf_frames.encode_tf_message(tf_frames.sample_transforms(
                 view, ns, self.frame_id, self.hub_frame_id, self.bar_names, self.bar_slices,
-                self.has_hub, self.mean_motion, obs.t)), ns)
+                self.has_hub, self.mean_motion, obs.t, self.frames)), ns)
+        if not self.static_sent and (self.wanted('tf_static') or 'tf_static' in
+                                     self.publishers):
+            # Once, with the first sample (latched: a late joiner gets it).
+            self.static_sent = True
+            self._send('tf_static', tf_frames.encode_tf_message(tf_frames.static_transforms(
+                ns, self.frames, self.sim.scenario)), ns)
 
     # -- the sample messages from their values (``emit_values``)
 

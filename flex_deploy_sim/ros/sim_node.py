@@ -62,7 +62,7 @@ from flex_deploy_sim.ros.node_publishing import SamplePublisher
 from flex_deploy_sim.ros.node_stepping import flush_recording, SteppingLoop
 from flex_deploy_sim.ros.replay import message_class
 from flex_deploy_sim.ros.stop_signals import init_rclpy, StopSignals
-from flex_deploy_sim.ros.tf_frames import tf_message_class, TF_TOPIC
+from flex_deploy_sim.ros.tf_frames import tf_message_class, TF_STATIC_TOPIC, TF_TOPIC
 from flex_deploy_sim.simulation import Simulation
 
 # What other modules import from here (tests, bench, the console script).
@@ -126,6 +126,7 @@ class SimNode(Node):
         # A cold kernel cache compiles for a minute: say so at once, in the node's log.
         jit.set_compile_notice(self.get_logger().info)
         self.sim = Simulation(cfg['scenario'], cfg['scenario_overrides'] or None)
+        frames = node_parameters.frame_names(cfg, self.sim.scenario)
         if not self.sim.reduced:
             # The modal outputs' dense analysis: refuse a model too large for it now, not
             # in a callback (ScenarioError, ends in 'cannot start').
@@ -149,11 +150,12 @@ class SimNode(Node):
         tf_class = tf_message_class()            # None without tf2_msgs: /tf is recorded only
         if tf_class is not None:
             publishers['tf'] = self.create_publisher(tf_class, TF_TOPIC, qos)
+            publishers['tf_static'] = self.create_publisher(tf_class, TF_STATIC_TOPIC, latched)
         recorder = self._open_recorder() if cfg['record_path'] else None
         self.outputs = out_mod.Outputs(
             self.sim, cfg['frame_id'], cfg['hub_frame_id'], names=names,
             publishers=publishers, recorder=recorder, n_modes=cfg['modal.n_modes'],
-            recompute_angle=cfg['modal.recompute_angle'])
+            recompute_angle=cfg['modal.recompute_angle'], frames=frames)
         self.outputs.diagnostic_name = f'{self.get_name()}: solver'
         self.diagnostics = NodeDiagnostics(self, L0_N)
         self.publishing = SamplePublisher(self.sim, self.outputs, self.publish_diagnostics)
