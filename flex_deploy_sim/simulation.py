@@ -42,7 +42,8 @@ class Simulation:
         overrides: dotted-key overrides (only when ``scenario`` is not already loaded).
 
     Attributes:
-        scenario, model: the validated scenario and its immutable model.
+        scenario: the validated scenario.
+        model: its immutable model.
         state: the current ``State``; it is only ever replaced by a converged step.
         inputs: the current ``Inputs`` (hinge schedules); commands replace them.
         last_report: the ``StepReport`` of the last step (None before the first).

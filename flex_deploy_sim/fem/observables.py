@@ -21,7 +21,8 @@ class Observation:
 
     Attributes:
         t: time [s].
-        hub_position_N, hub_velocity_N: base node position [m] and velocity [m/s] in N.
+        hub_position_N: base node position in N [m].
+        hub_velocity_N: base node velocity in N [m/s].
         hub_quat_NB: base node attitude, quaternion [x, y, z, w].
         omega_BN_B: base node angular velocity in B [rad/s].
         hub_angle: unwrapped rotation about the deployment axis since t = 0 [rad]; relative to
@@ -29,22 +30,17 @@ class Observation:
         hub_rate: ``omega_BN_B`` about the deployment axis [rad/s] (LVLH-relative in orbit).
         node_positions_N: every bar node, bar by bar, root to tip, shape (n, 3) [m].
         node_quats_NS: their section attitudes, shape (n, 4).
-        hinge_angles, hinge_rates: prescribed relative angles [rad] and rates [rad/s].
+        hinge_angles: prescribed relative angles [rad].
+        hinge_rates: prescribed relative rates [rad/s].
         hinge_torques: drive torque each hinge motor supplies about its axis on the outer bar
             [N m].
-        hinge_error: largest rotation between the actual and the prescribed relative
-            orientation over all hinges [rad].
-        tip_deflection: elastic deflection of the outermost tip [m] (see ``tip_deflection``).
-        tip_deflections: of every bar's tip, shape (n_bars,) [m] (``tip_deflections``).
-        linear_momentum_N [kg m/s], angular_momentum_N [kg m^2/s]: about the fixed hub centre,
-            or about the system's centre of mass when the hub is free or absent.
-        kinetic_energy, strain_energy, potential_energy [J] (gravity-gradient potential).
-        newton_iterations, step_cuts: of the step that produced the state.
+        newton_iterations: Newton iterations of the step that produced the state.
+        step_cuts: step cuts of the step that produced the state.
 
-    The hinge error, the tip deflection, the momenta and the energies are computed when
-    first read (from the state, which is never mutated, and the hinge angles of the
-    observation): a caller that reads only the poses (the node's samples) does not pay for
-    them, one that reads them gets the same values.
+    The properties (the hinge error, the tip deflections, the momenta and the energies) are
+    computed when first read (from the state, which is never mutated, and the hinge angles of
+    the observation): a caller that reads only the poses (the node's samples) does not pay
+    for them, one that reads them gets the same values.
     """
 
     t: float
@@ -65,7 +61,10 @@ class Observation:
 
     @property
     def hinge_error(self):
-        """Largest hinge orientation error [rad] (``hinge_error``)."""
+        """Largest rotation between the actual and the prescribed relative orientation [rad].
+
+        Over all hinges (``hinge_error``).
+        """
         return self.derived.hinge_error
 
     @property
@@ -80,12 +79,16 @@ class Observation:
 
     @property
     def linear_momentum_N(self):
-        """Linear momentum in N [kg m/s], shape (3,)."""
+        """Linear momentum in N [kg m/s], shape (3,) (``momenta``)."""
         return self.derived.momenta[0]
 
     @property
     def angular_momentum_N(self):
-        """Angular momentum in N [kg m^2/s], shape (3,) (``momenta``)."""
+        """Angular momentum in N [kg m^2/s], shape (3,) (``momenta``).
+
+        About the fixed hub centre, or about the system's centre of mass when the hub is free
+        or absent.
+        """
         return self.derived.momenta[1]
 
     @property

@@ -17,9 +17,11 @@ M0/100 and a converged mesh (16 elements). A run whose step fails is kept up to 
 and the table says when it failed.
 
 Outputs in ``--out`` (default ``study_part1``): ``fig2_modes.png``, ``fig3_derivatives.png``,
-``fig4_beyond.png`` (one panel per case), ``csv/<case>__<basis>.csv`` (t, tip deflection,
-hub angle), ``part1.csv`` (the table) and ``part1.md`` (the table and the report's findings
-checked against the numbers).
+``fig4_beyond.png`` (per case: the tip displacement of the full model and of the best bases,
+and the error of every body-axes and floating basis), ``csv/<case>__<basis>.csv`` (t, tip
+deflection, hub angle), ``part1.csv`` (the table) and ``part1.md`` (the table and the
+report's findings checked against the numbers). ``redraw_figures(out)`` redraws the
+figures from the CSVs of a study without running it.
 """
 
 import csv
@@ -211,8 +213,215 @@ def write_csv(path, r):
             w.writerow([f'{v:.10g}' for v in row])
 
 
+BEYOND = {
+    'floating3': ('floating frame, 3 clamped modes, cubic', 'floating 3 cubic', '#0072B2',
+                  '-', 1.8),
+    'floating3_linear': ('floating frame, 3 clamped modes, linear', 'floating 3 linear',
+                         '#009E73', '-', 1.3),
+    'floating2': ('floating frame, 2 clamped modes, cubic', 'floating 2 cubic', None, '-',
+                  0.9),
+    'deriv9_body': ('body frame, 9 vectors: 4 modes + 4 derivatives', 'body 9 with deriv.',
+                    '#D55E00', '--', 1.5),
+    'modes5_body': ("body frame, the report's 5 modes, fixed", 'body 5 modes', '#AA3377',
+                    '--', 1.3),
+    'modes9_body': ('body frame, 9 modes, fixed', 'body 9 modes', None, '--', 0.9),
+    'modes3_updated_body': ('body frame, 3 modes updated every step', 'body 3 updated', None,
+                            '--', 0.9),
+    'deriv5_body': ('body frame, 5 vectors: 2 modes + 2 derivatives', 'body 5 with deriv.',
+                    None, '--', 0.9),
+}
+"""Fig. 4's bases: name, tag (in the panels' titles), colour (None: grey, one legend entry
+per group), line style, width. Okabe-Ito colours for the bases that make the point; the
+floating model solid, the projected bases in body axes dashed. Also the legend's order.
+"""
+
+BEYOND_TIP = ('floating3', 'deriv9_body')
+"""The bases drawn over the full model's tip displacement in fig. 4 (the errors show all)."""
+
+BEYOND_OFF_SCALE = 3.0
+"""Fig. 4's tip panels show up to this many times the full model's peak, else a note."""
+
+BEYOND_FLOOR = -6
+"""Fig. 4's error axes go down to the error of every basis at ``BEYOND_EARLY`` of the run,
+but not below ``10**BEYOND_FLOOR``; a curve under the axis after that time gets a note."""
+
+BEYOND_EARLY = 0.1
+"""The fraction of the run before which an error under fig. 4's error axis goes unnoted."""
+
+
+def _below_note(name, t, e, bottom, after):
+    """Return a note if the rising error ``e`` is under the axis ``bottom`` after ``after``.
+
+    'name: under 1e-06 until t = ... s', 'name: under 1e-06 throughout (max ...)' if it
+    never reaches it, or '' if it does by ``after`` [s].
+    """
+    above = np.nonzero(e >= bottom)[0]
+    if not above.size:
+        return f'{name}: under {bottom:.0e} throughout (max {np.max(e):.1e})'
+    if t[above[0]] <= after:
+        return ''
+    return f'{name}: under {bottom:.0e} until t = {t[above[0]]:.2f} s'
+
+
+def _off_scale_note(name, t, y, lim):
+    """Return 'name: off scale after t = ... s (max ...)' if ``|y|`` passes ``lim``, or ''."""
+    over = np.nonzero(np.abs(y) > lim)[0]
+    if not over.size:
+        return ''
+    return (f'{name}: off scale after t = {t[over[0]]:.2f} s '
+            f'(max |tip| {np.max(np.abs(y)):.3g} m)')
+
+
+def _running_error(full, r):
+    """Return ``(t, e)``: the largest ``|tip - full tip|`` so far / the full peak."""
+    peak = float(np.max(np.abs(full.tip)))
+    n = min(len(r.t), len(full.t))
+    e = np.maximum.accumulate(np.abs(r.tip[:n] - full.tip[:n])) / peak
+    return full.t[:n], e
+
+
+def _beyond_figure(path, title, cases_, results):
+    """Draw fig. 4: per case, the tip displacement and the error of every basis of ``BEYOND``.
+
+    Left: the full model (black) and the bases of ``BEYOND_TIP``; the axis spans every
+    curve up to ``BEYOND_OFF_SCALE`` times the full model's peak, and a note on the panel
+    says when a curve leaves it. Right: the largest error so far relative to the full
+    model's peak, log scale, with the study's 10 % threshold, the title naming the bases
+    that stay under it; the axis spans every curve (its first samples, below a millionth,
+    excepted). A run that stops early (a failed step) ends with a cross and a note.
+    """
+    n = len(cases_)
+    plt, fig, axes = panel_grid(2 * n, (5.6, 2.5), (3.6, 1.0))
+    legend = {}
+    for i, case in enumerate(cases_):
+        ax_tip, ax_err = axes[i, 0], axes[i, 1]
+        full = results[case.key]['full']
+        peak = float(np.max(np.abs(full.tip)))
+        legend['full'] = ax_tip.plot(full.t, full.tip, 'k-', lw=2.0)[0]
+        shown = [results[case.key][k] for k in BEYOND_TIP]
+        top = max(float(np.max(np.abs(r.tip))) for r in shown + [full])
+        lim = 1.08 * min(top, BEYOND_OFF_SCALE * peak)
+        notes = []
+        for key, r in zip(BEYOND_TIP, shown):
+            name, _, colour, style, width = BEYOND[key]
+            ax_tip.plot(r.t, r.tip, color=colour, ls=style, lw=width)
+            note = _off_scale_note(name, r.t, r.tip, lim)
+            if note:
+                notes.append(note)
+        ax_tip.set_ylim(-lim, lim)
+        ax_tip.set_title(f'{case.label}: lateral tip displacement', fontsize=9)
+        ax_tip.set_ylabel('tip [m]')
+        err_notes, under, over = [], [], []
+        lowest, highest = 1.0, 0.0
+        errors = []
+        for key, (name, tag, colour, style, width) in BEYOND.items():
+            r = results[case.key][key]
+            t, e = _running_error(full, r)
+            colour = colour or '0.6'
+            h = ax_err.plot(t, e, color=colour, ls=style, lw=width)[0]
+            legend.setdefault(key if colour != '0.6' else style, h)
+            if len(r.t) < len(full.t):
+                ax_err.plot(t[-1:], e[-1:], 'x', color=colour, ms=6)
+                err_notes.append(f'{name}: step failed at t = {r.t[-1]:.2f} s')
+            elif float(np.max(e)) <= 0.1:
+                under.append(tag)
+            if len(r.t) < len(full.t) or float(np.max(e)) > 0.1:
+                over.append(tag)
+            errors.append((tag, t, e))
+            late = e[t >= BEYOND_EARLY * case.duration]
+            if late.size and late[0] > 0.0:
+                lowest = min(lowest, float(late[0]))
+            highest = max(highest, float(np.max(e)))
+        bottom = 10.0 ** max(math.floor(math.log10(lowest)), BEYOND_FLOOR)
+        for tag, t, e in errors:
+            note = _below_note(tag, t, e, bottom, BEYOND_EARLY * case.duration)
+            if note:
+                err_notes.append(note)
+        ax_err.set_yscale('log')
+        ax_err.set_ylim(bottom, 10.0 ** math.ceil(math.log10(max(highest, 0.2) * 1.2)))
+        ax_err.axhline(0.1, color='k', lw=0.8, ls=':')
+        if not under:
+            verdict = 'no basis stays under 10 %'
+        elif len(under) <= len(over):
+            verdict = 'under 10 % to the end: ' + ', '.join(under)
+        else:
+            verdict = 'over 10 % before the end: ' + ', '.join(over) + '; the others under'
+        ax_err.set_title(f'{case.label}: max |error| so far / full peak\n'
+                         + _wrap(verdict, 95), fontsize=8)
+        ax_err.set_ylabel('error / peak')
+        for ax, lines in ((ax_tip, notes), (ax_err, err_notes)):
+            if lines:
+                ax.text(0.01, 0.03, '\n'.join(lines), transform=ax.transAxes, fontsize=7,
+                        va='bottom', ha='left', color='0.15',
+                        bbox={'facecolor': 'white', 'alpha': 0.85, 'lw': 0})
+            ax.set_xlim(0.0, case.duration)
+            ax.grid(True, alpha=0.3)
+        if i == n - 1:
+            ax_tip.set_xlabel('time t [s]')
+            ax_err.set_xlabel('time t [s]')
+    handles, labels = [legend['full']], ['full model (the reference)']
+    for key, (name, _, colour, style, _) in BEYOND.items():
+        if colour:
+            handles.append(legend[key])
+            labels.append(name)
+    for style, kind in (('-', 'floating frame'), ('--', 'body frame')):
+        names = [v[0].split(', ', 1)[1] for v in BEYOND.values()
+                 if v[2] is None and v[3] == style]
+        if names:
+            handles.append(legend[style])
+            labels.append(f'grey: other {kind}: ' + '; '.join(names))
+    labels.append('dotted: 10 % of the peak')
+    handles.append(plt.Line2D([], [], color='k', lw=0.8, ls=':'))
+    right = 1.0 - 3.4 / fig.get_figwidth()
+    fig.legend(handles, [_wrap(lab, 40) for lab in labels], loc='center left',
+               bbox_to_anchor=(right + 0.005, 0.5), fontsize=7.5, frameon=False,
+               labelspacing=1.0)
+    fig.suptitle(title + '\nleft: the tip displacement of the full model and of two bases; '
+                 'right: the error of every basis', fontsize=10)
+    fig.tight_layout(rect=(0, 0, right, 0.97))
+    save_small_png(fig, path)
+    plt.close(fig)
+
+
+def _wrap(text, width):
+    """Return ``text`` broken into lines of at most about ``width`` characters."""
+    import textwrap
+    return '\n'.join(textwrap.wrap(text, width))
+
+
+def load_results(out_dir, cases_=None):
+    """Return the study's runs as ``_figure`` takes them, read from ``out_dir/csv``.
+
+    Only the time histories are kept (cost 0, no failure text: a run that failed is the
+    shorter CSV). ``cases_``: default ``cases()``.
+    """
+    results = {}
+    for case in cases_ or cases():
+        results[case.key] = {}
+        for key in ['full'] + [b.key for b in BASES]:
+            path = Path(out_dir) / 'csv' / f'{case.key}__{key}.csv'
+            data = np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
+            results[case.key][key] = Run(data[:, 0], data[:, 1], data[:, 2], 0.0, '', '')
+    return results
+
+
+def redraw_figures(out_dir, quick=False, figures=None):
+    """Redraw the figures of a study in ``out_dir`` from its ``csv/`` (no run).
+
+    ``figures``: the keys of ``FIGURES`` to draw (default all).
+    """
+    cs = cases(quick)
+    results = load_results(out_dir, cs)
+    for figure, (name, title) in FIGURES.items():
+        if figures is None or figure in figures:
+            _figure(Path(out_dir) / name, title, cs, results, figure)
+
+
 def _figure(path, title, cases_, results, figure):
     """Draw one figure: a panel per case, the full model and that figure's bases."""
+    if figure == 'fig4':
+        _beyond_figure(path, title, cases_, results)
+        return
     n = len(cases_)
     plt, fig, axes = panel_grid(n, (5.2, 3.0), (3.6, 0.6))
     for ax, case in zip(axes.ravel(), cases_):
