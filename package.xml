@@ -50,6 +50,9 @@
        it, so it cannot be an exec_depend. -->
   <!-- Optional, no rosdep key (pip install imageio-ffmpeg): the ffmpeg binary that the
        animate command writes its MP4 files with; a GIF needs only matplotlib and Pillow. -->
+  <!-- Optional, no rosdep key used (pip install flex_deploy_sim[foxglove], which brings
+       foxglove-sdk): the WebSocket server of the foxglove_bridge executable, which says so
+       in one line when it is missing (docs/foxglove.md). -->
   <!-- Optional, no rosdep key (pip install threadpoolctl): caps BLAS at one thread for the
        small dense factorisations; without it set OPENBLAS_NUM_THREADS=1 (README). -->
 

@@ -32,12 +32,14 @@ setup(
         ('share/' + package_name + '/config',
          _files('config/*.yaml') + _files('config/README.md')),
         ('share/' + package_name + '/config/scenarios', _files('config/scenarios/*.yaml')),
+        ('share/' + package_name + '/config/foxglove', _files('config/foxglove/*.json')),
         ('share/' + package_name + '/launch', _files('launch/*.launch.py')),
         ('share/' + package_name + '/rviz', _files('rviz/*.rviz')),
     ],
     install_requires=['setuptools'],
-    # The sweep's optional cluster backend: pip install flex_deploy_sim[dask].
-    extras_require={'dask': ['distributed']},
+    # The sweep's optional cluster backend: pip install flex_deploy_sim[dask]; the
+    # foxglove_bridge executable's WebSocket server: pip install flex_deploy_sim[foxglove].
+    extras_require={'dask': ['distributed'], 'foxglove': ['foxglove-sdk>=0.30.3']},
     zip_safe=True,
     maintainer='flex_deploy_sim maintainers',
     maintainer_email='maintainers@flex-deploy-sim.org',
@@ -49,6 +51,7 @@ setup(
             'attitude_hold = flex_deploy_sim.ros.attitude_hold:main',
             'replay = flex_deploy_sim.ros.replay:main',
             'warm_up = flex_deploy_sim.studies.warm_up:main',
+            'foxglove_bridge = flex_deploy_sim.ros.foxglove_bridge:main',
         ],
     },
 )

@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 ROOT = Path(__file__).resolve().parent.parent
-TARGETS = ['flex_deploy_sim', 'test', 'bench', 'launch', 'setup.py', 'dev.py']
+TARGETS = ['flex_deploy_sim', 'test', 'bench', 'launch', 'docs', 'setup.py', 'dev.py']
 REQUIRED_PLUGINS = ['flake8-quotes', 'flake8-import-order', 'flake8-docstrings', 'pep8-naming',
                     'pycodestyle', 'pyflakes']
 

@@ -20,7 +20,7 @@ import flex_deploy_sim
 
 ROOT = Path(__file__).resolve().parent.parent
 PKG = 'flex_deploy_sim'
-EXECUTABLES = ['sim_node', 'replay', 'attitude_hold', 'warm_up']
+EXECUTABLES = ['sim_node', 'replay', 'attitude_hold', 'warm_up', 'foxglove_bridge']
 REQUIRED_EXEC_DEPENDS = [
     'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'nav_msgs', 'trajectory_msgs',
     'visualization_msgs', 'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs', 'python3-numpy',

@@ -23,7 +23,7 @@ ROSDEP_KEYS = {
     'rosbags': 'python3-rosbags-pip',   # pip key, test only
 }
 #: Imported only when present (each import sits in a try or behind an option): no key.
-OPTIONAL = {'threadpoolctl', 'tqdm', 'distributed', 'imageio_ffmpeg'}
+OPTIONAL = {'threadpoolctl', 'tqdm', 'distributed', 'imageio_ffmpeg', 'foxglove'}
 #: Required, but without a usable rosdep key (package.xml says why): pinned in requirements.txt.
 PIP_ONLY = {'ruckig'}
 #: The linters the lint test runs (setup.cfg) and their keys.

@@ -167,7 +167,7 @@ def test_tf_static_and_tf_make_one_tree_rooted_at_the_world_frame(tmp_path, scen
 
 
 def test_frame_names_are_parameters_and_each_names_one_frame():
-    """FrameNames from the node's parameters; a shared id is refused naming both users."""
+    """Frame ids come from the node's parameters; a shared id is refused naming its users."""
     from flex_deploy_sim.ros.node_parameters import frame_names, NodeConfigError
     from flex_deploy_sim.scenario.loader import load_scenario
     sc = load_scenario('wings_late')
