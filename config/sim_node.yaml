@@ -15,6 +15,9 @@
     auto_deploy: true                 # follow the scenario's hinge schedules from t = 0
     frame_id: world                   # world frame N (orbit frame O in orbit) (read-only)
     hub_frame_id: hub                 # hub body frame B (read-only)
+    inertial_frame_id: inertial       # inertial frame N (read-only)
+    orbit_frame_id: lvlh              # orbit frame O, LVLH (read-only)
+    bar_frame_prefix: ''              # prefix of <bar>_root, _tip, _mount (read-only)
     record_path: ''                   # MCAP file or bag folder; '' = no recording (read-only)
     record_overwrite: false           # replace an existing recording, else refuse (read-only)
     record_flush_period: 1.0          # wall s between chunk ends: a crash loses <= this (read-only)
