@@ -15,7 +15,8 @@ Skipped when no Python 3.12 interpreter is found (``$FLEX_DEPLOY_SIM_PYTHON312``
 ``python3.12`` on the PATH, pyenv's versions, /usr/bin/python3.12) or when pip cannot
 install the colcon pieces and the run dependencies (the reason names the packages); the numba
 and ROS tests are skipped alone when only those packages do not install. pip's cache keeps a
-rerun short: about 60 s for the venv, 2 s for the build.
+rerun short: about 60 s for the venv the first time (kept in the user's cache, keyed by the
+pins), 2 s for the build.
 """
 
 import glob
@@ -171,6 +172,51 @@ class Env312:
         return SCENARIO
 
 
+def _cached_venv(python, base):
+    """Return ``(venv, missing)``: the 3.12 venv with the pinned packages, made once.
+
+    Kept in ``$XDG_CACHE_HOME/flex_deploy_sim`` (``~/.cache``), keyed by a digest of the
+    interpreter, the constraints and the package lists, so that a rerun of the suite does not
+    install again (the install is most of this module's time); a venv whose install did not
+    finish is never reused (it is made under a temporary name and renamed when complete).
+    ``missing``: the optional groups (numba, ROS 2) that could not be installed, with why.
+    """
+    import hashlib
+    constraints = _constraints(base / 'constraints.txt')
+    key = hashlib.sha256('\n'.join([str(Path(python).resolve()), constraints.read_text()]
+                                   + CORE + JIT + ROS).encode()).hexdigest()[:16]
+    cache = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache') / PKG
+    venv = cache / f'py312-venv-{key}'
+    done = venv / 'flex_deploy_sim_complete.json'
+    if done.is_file():
+        return venv, json.loads(done.read_text())
+    work = cache / f'py312-venv-{key}.tmp-{os.getpid()}'
+    shutil.rmtree(work, ignore_errors=True)
+    work.parent.mkdir(parents=True, exist_ok=True)
+    result = subprocess.run([python, '-m', 'venv', str(work)], env=_base_env(),
+                            capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert result.returncode == 0, f'{python} -m venv failed:\n{result.stderr}'
+    vpython = work / 'bin' / 'python'
+    missing = {}
+    ok, error = _pip_install(vpython, constraints, CORE + JIT + ROS)
+    if not ok:
+        ok, error = _pip_install(vpython, constraints, CORE)
+        if not ok:
+            shutil.rmtree(work, ignore_errors=True)
+            pytest.skip(f'cannot install on Python 3.12 ({", ".join(CORE)}): {error}')
+        for group, packages in (('numba', JIT), ('ROS 2', ROS)):
+            ok, error = _pip_install(vpython, constraints, packages)
+            if not ok:
+                missing[group] = f'{", ".join(packages)}: {error}'
+    (work / 'flex_deploy_sim_complete.json').write_text(json.dumps(missing))
+    try:
+        work.rename(venv)
+    except OSError:                     # made meanwhile by another run: use that one
+        shutil.rmtree(work, ignore_errors=True)
+        return venv, json.loads(done.read_text())
+    return venv, missing
+
+
 @pytest.fixture(scope='module')
 def py312(tmp_path_factory):
     """Make the 3.12 venv, install into it, build the package with its colcon (``Env312``)."""
@@ -179,22 +225,8 @@ def py312(tmp_path_factory):
         pytest.skip('no Python 3.12 interpreter found (python3.12, pyenv, '
                     '$FLEX_DEPLOY_SIM_PYTHON312)')
     base = tmp_path_factory.mktemp('py312')
-    venv = base / 'venv'
-    result = subprocess.run([python, '-m', 'venv', str(venv)], env=_base_env(),
-                            capture_output=True, text=True, timeout=RUN_TIMEOUT)
-    assert result.returncode == 0, f'{python} -m venv failed:\n{result.stderr}'
+    venv, missing = _cached_venv(python, base)
     vpython = venv / 'bin' / 'python'
-    constraints = _constraints(base / 'constraints.txt')
-    missing = {}
-    ok, error = _pip_install(vpython, constraints, CORE + JIT + ROS)
-    if not ok:
-        ok, error = _pip_install(vpython, constraints, CORE)
-        if not ok:
-            pytest.skip(f'cannot install on Python 3.12 ({", ".join(CORE)}): {error}')
-        for group, packages in (('numba', JIT), ('ROS 2', ROS)):
-            ok, error = _pip_install(vpython, constraints, packages)
-            if not ok:
-                missing[group] = f'{", ".join(packages)}: {error}'
 
     ws = base / 'ws'
     dest = ws / 'src' / PKG
