@@ -212,6 +212,19 @@ class ReducedCoordinates:
 _NO_FREQUENCIES = np.zeros(0)
 
 
+def _reach(model):
+    """Return the longest sum of bar lengths from the hub to a bar's tip [m].
+
+    A chain's is its total length (the same sum, in the same order); a tree's, its longest
+    arm's, so that four booms do not draw a hub four times as large.
+    """
+    path = []
+    for k, length in enumerate(model.bar_lengths):
+        parent = model.bar_parent[k]
+        path.append((path[parent] if parent >= 0 else 0.0) + float(length))
+    return max(path)
+
+
 class Outputs:
     """Build, serialize, publish and record the node's messages.
 
@@ -261,9 +274,10 @@ class Outputs:
         self.mean_motion = orbit.mean_motion if orbit is not None else None
         starts = np.cumsum([0] + [len(nodes) for nodes in model.bar_nodes])
         self.bar_slices = [slice(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:])]
-        total_length = float(np.sum(model.bar_lengths))
-        self.hub_size = 0.1 * total_length
-        self.line_width = 0.005 * total_length
+        # The structure's reach: the longest path of bars from the hub (all of a chain).
+        reach = _reach(model) if model.bar_parent else float(np.sum(model.bar_lengths))
+        self.hub_size = 0.1 * reach
+        self.line_width = 0.005 * reach
         self.has_hub = bool(model.has_hub)
         self.bar_names = tuple(bar.name for bar in sim.scenario.bars)
         self.names.setdefault('tf', tf_frames.TF_TOPIC)
