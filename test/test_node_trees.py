@@ -103,3 +103,16 @@ def test_a_tree_run_records_and_re_simulates(ros, tmp_path):
         assert abs(again[stamp] - angle) <= 1e-12
     topic = outputs.topic_names()['joint_states']
     assert sum(1 for _ in read_messages(second, topics=[topic])) == 41
+
+
+def test_the_hub_marker_scales_with_the_longest_arm():
+    """Hub cube 0.1 x reach: a chain's total length; four booms' one arm (129.316 m)."""
+    from flex_deploy_sim.ros.outputs import Outputs
+    from flex_deploy_sim.simulation import Simulation
+    chain = Outputs(Simulation('case1_3bar_L1_iratio5'))
+    assert chain.hub_size == 0.1 * float(np.sum(chain.sim.model.bar_lengths))
+    booms = Outputs(Simulation('four_booms'))
+    assert abs(booms.hub_size - 0.1 * 129.316) < 1e-12
+    assert abs(booms.line_width - 0.005 * 129.316) < 1e-12
+    mast = Outputs(Simulation('mast_array'))
+    assert abs(mast.hub_size - 0.1 * (20.0 + 40.0 + 40.0)) < 1e-12
