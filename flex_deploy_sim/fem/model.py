@@ -388,11 +388,9 @@ def build_model(scenario):
         if is_hinge:
             hinged.append(k)
         if parent < 0:
-            if is_hinge:
+            if has_hub:             # a clamp or a hub hinge: point_B, dcm_BS
                 base_point[k], base_dcm[k] = c.point_B, c.dcm_BS
-            elif has_hub:
-                base_point[k], base_dcm[k] = c.point_B, c.dcm_BS
-            else:
+            else:                   # the free root of a structure without a hub
                 base_point[k], base_dcm[k] = c.position_N, c.dcm_NS
     descendants = [[k] for k in range(n_bars)]
     for k in range(n_bars - 1, -1, -1):
