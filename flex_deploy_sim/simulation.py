@@ -14,6 +14,7 @@ from flex_deploy_sim.fem.observables import observe
 from flex_deploy_sim.jit import limit_blas_threads
 from flex_deploy_sim.reduced import make_reduced_stepper
 from flex_deploy_sim.scenario.loader import load_scenario, Scenario
+from flex_deploy_sim.solver.driven import DrivenStepper
 from flex_deploy_sim.solver.integrators import initial_state, Stepper
 
 
@@ -21,6 +22,8 @@ def make_stepper(model, scenario):
     """Return the integrator of ``scenario``: the full model's, or the ``reduced:`` one."""
     reduced = scenario.reduced
     if reduced is None:
+        if model.driven_hinges:
+            return DrivenStepper(model, scenario.solver)
         return Stepper(model, scenario.solver)
     return make_reduced_stepper(model, reduced, scenario.solver)
 

@@ -73,11 +73,14 @@ class Inputs:
         hinge_schedules: one object per hinge with ``evaluate(t) -> (angle, rate, accel)``.
         hub_schedule: the hub rotation schedule when the hub rotation is prescribed, else None.
         hub_wrench: the commanded ``HubWrench`` on the hub (held), or None for none.
+        hinge_efforts: per hinge, the commanded motor torque [N m] that replaces a motor
+            drive's time function (held), or None; empty: no commands.
     """
 
     hinge_schedules: tuple
     hub_schedule: object = None
     hub_wrench: object = None
+    hinge_efforts: tuple = ()
 
     def hub_wrench_scales(self, t, mean_motion=0.0):
         """Return the 12 factors of ``HUB_UNIT_LOADS`` at ``t`` (zeros without a wrench)."""

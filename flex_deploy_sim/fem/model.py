@@ -38,6 +38,7 @@ import scipy.sparse as sp
 
 from flex_deploy_sim.errors import ScenarioError
 from flex_deploy_sim.fem import beam
+from flex_deploy_sim.fem.drives import Drive, PRESCRIBED
 from flex_deploy_sim.fem.rotations import cross, exp_so3, exp_so3_one
 from flex_deploy_sim.scenario.loader import Hinge
 
@@ -65,6 +66,8 @@ class HingeDef:
         bar: the outer bar's index; parent_bar: the parent bar's index, -1 for the hub.
         Q_pre: a hub hinge's root section frame at angle 0, ``dcm_BS`` (3, 3); None on a
             bar.
+        drive: the hinge's ``fem.drives.Drive`` (``PRESCRIBED``: its schedule gives the
+            angle; else the angle is an unknown, ``solver.driven``).
     """
 
     index: int
@@ -78,6 +81,7 @@ class HingeDef:
     bar: int = 0
     parent_bar: int = 0
     Q_pre: object = None
+    drive: Drive = PRESCRIBED
 
     @property
     def on_hub(self):
@@ -183,6 +187,11 @@ class Model:
     def hub_arms(self):
         """Indices of the bars attached to the hub (or the free root), in order."""
         return tuple(k for k, p in enumerate(self.bar_parent) if p < 0)
+
+    @property
+    def driven_hinges(self):
+        """Indices of the hinges whose drive is not prescribed (tuple of int)."""
+        return tuple(h.index for h in self.hinges if h.drive.free)
 
     @property
     def hinge_names(self):
@@ -413,7 +422,7 @@ def build_model(scenario):
             index=j, name=f'{bars[k].name}_hinge', inner_tip=int(inner),
             outer_root=int(bar_nodes[k][0]), axis_S=axis_S, offset=float(c.offset),
             limits=tuple(float(v) for v in c.limits), outer_nodes=outer, bar=k,
-            parent_bar=int(c.parent_index), Q_pre=q_pre))
+            parent_bar=int(c.parent_index), Q_pre=q_pre, drive=c.drive))
     bar_lengths = np.array([b.length for b in bars], dtype=float)
     topology = dict(bar_parent=tuple(bar_parent), bar_attach=tuple(bar_attach),
                     bar_hinge=tuple(bar_hinge), bar_chain_link=tuple(chain_link),

@@ -251,7 +251,12 @@ def energies(model, state):
 
 def observe(model, inputs, state, report=None):
     """Compute the ``Observation`` of ``state`` under ``inputs``."""
-    angles, rates, _ = inputs.hinge_motion(state.t)
+    hs = getattr(state, 'hinges', None)
+    if hs is None:
+        angles, rates, _ = inputs.hinge_motion(state.t)
+        torques = hinge_torques(model, state)
+    else:
+        angles, rates, torques = hs.angle, hs.rate, hs.torque.copy()
     bar_nodes = np.concatenate(model.bar_nodes)
     R0 = state.R[0]
     omega_B = state.W[0]
@@ -269,7 +274,7 @@ def observe(model, inputs, state, report=None):
         hub_rate=hub_rate, node_positions_N=state.x[bar_nodes].copy(),
         node_quats_NS=quat_from_dcm(state.R[bar_nodes]),
         hinge_angles=angles, hinge_rates=np.asarray(rates, float),
-        hinge_torques=hinge_torques(model, state),
+        hinge_torques=torques,
         newton_iterations=int(report.iterations) if report else 0,
         step_cuts=int(report.step_cuts) if report else 0,
         derived=_Derived(model, state, angles))

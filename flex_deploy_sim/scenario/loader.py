@@ -35,6 +35,7 @@ import numpy as np
 import yaml
 
 from flex_deploy_sim.errors import ScenarioError, short_repr
+from flex_deploy_sim.fem.drives import Drive, DRIVE_TYPES, PRESCRIBED
 from flex_deploy_sim.resources import file_kind
 from flex_deploy_sim.scenario.schedules import (_describe, _Fields, ANGLE_RANGE, check_float,
                                                 check_vector, FACTOR_RANGE, FREQUENCY_RANGE,
@@ -165,10 +166,19 @@ _CONNECTION_KEYS = {
     'clamp': ('type', 'parent', 'point', 'direction', 'up'),
     'free': ('type', 'position', 'direction', 'up'),
     'hinge': ('type', 'parent', 'node', 'axis', 'offset', 'initial_angle', 'limits',
-              'schedule'),
+              'schedule', 'drive'),
     'hub_hinge': ('type', 'parent', 'point', 'direction', 'up', 'axis', 'offset',
-                  'initial_angle', 'limits', 'schedule'),
+                  'initial_angle', 'limits', 'schedule', 'drive'),
 }
+_DRIVE_KEYS = ('type', 'stiffness', 'free_angle', 'damping', 'friction', 'motor', 'stops',
+               'latch')
+_FRICTION_KEYS = ('torque', 'rate')
+_MOTOR_KEYS = ('torque', 'scale', 'limit', 'speed_limit')
+_STOP_KEYS = ('stiffness', 'damping')
+TORQUE_RANGE = Range(-1e12, 1e12, 'N m')
+"""The range of a drive's torques and the factor of a motor's torque function."""
+COEFFICIENT_RANGE = Range(0.0, 1e15)
+"""The range of a drive's stiffness [N m/rad] and damping [N m s/rad] coefficients."""
 HUB_PARENT = 'hub'
 """``connection.parent: hub``: the bar is attached to the hub."""
 _LOAD_KEYS = ('target', 'bar', 'node', 'frame', 'force', 'moment', 'time_function')
@@ -321,6 +331,7 @@ class Hinge:
     chain_link: bool = True
     point_B: Optional[np.ndarray] = None
     dcm_BS: Optional[np.ndarray] = None
+    drive: Drive = PRESCRIBED
 
     @property
     def on_hub(self):
@@ -332,6 +343,9 @@ class Hinge:
         out = {'type': 'hinge', 'axis': self.axis.tolist(), 'offset': self.offset,
                'initial_angle': self.initial_angle, 'limits': self.limits.tolist(),
                'schedule': self.schedule.to_dict()}
+        if self.drive.free:
+            del out['schedule']
+            out['drive'] = self.drive.to_dict()
         if not self.chain_link:
             out['parent'] = self.parent
             if self.on_hub:
@@ -859,6 +873,12 @@ def _connection(data, k, where, source, has_hub, duration, earlier=(), name=None
                             f'{f.path("limits")})', source,
                             f.path('initial_angle'), related=(f.path('limits'),))
     schedule = Hold(initial)
+    drive = _drive(f, limits, initial, source)
+    if drive.free and f.has('schedule'):
+        raise ScenarioError(f'{f.path("schedule")} is given but {f.path("drive")}.type is '
+                            f'{drive.kind!r}: a driven hinge has no schedule (its angle '
+                            f"follows from its drive); remove one, or use type 'prescribed'",
+                            source, f.path('schedule'), related=(f.path('drive'),))
     if f.has('schedule'):
         spath = f.path('schedule')
         schedule = make_schedule(f.raw('schedule'), spath, source)
@@ -886,7 +906,64 @@ def _connection(data, k, where, source, has_hub, duration, earlier=(), name=None
                                            within=ANGLE_RANGE),
                  initial_angle=initial, limits=limits, schedule=schedule,
                  parent_index=parent_index, parent=parent, node=node, chain_link=chain_link,
-                 point_B=point_B, dcm_BS=dcm_BS)
+                 point_B=point_B, dcm_BS=dcm_BS, drive=drive)
+
+
+def _drive(f, limits, initial, source):
+    """Return the ``Drive`` of a hinge's ``drive`` mapping (``fem.drives``)."""
+    if not f.has('drive'):
+        return PRESCRIBED
+    where = f.path('drive')
+    d = _Fields(f.raw('drive'), where, source, _DRIVE_KEYS)
+    kind = d.enum('type', DRIVE_TYPES, 'prescribed')
+    if kind == 'prescribed':
+        extra = [k for k in _DRIVE_KEYS if k != 'type' and d.has(k)]
+        if extra:
+            raise ScenarioError(f'{d.path(extra[0])} is given but {d.path("type")} is '
+                                f"'prescribed' (the schedule gives the angle); use type "
+                                f"'spring' or 'motor' for a driven hinge", source,
+                                d.path(extra[0]))
+        return PRESCRIBED
+    coef = COEFFICIENT_RANGE
+    stiffness = d.float('stiffness', 0.0, within=coef)
+    if kind == 'spring' and not stiffness > 0.0:
+        raise ScenarioError(f"{d.path('stiffness')} must be > 0 [N m/rad] for a 'spring' "
+                            f'drive, got {stiffness!r}', source, d.path('stiffness'))
+    values = dict(kind=kind, stiffness=stiffness,
+                  free_angle=d.float('free_angle', initial, within=ANGLE_RANGE),
+                  damping=d.float('damping', 0.0, within=coef), limits=tuple(limits))
+    if d.has('friction'):
+        fr = _Fields(d.raw('friction'), d.path('friction'), source, _FRICTION_KEYS)
+        values.update(friction_torque=fr.float('torque', ge=0.0, within=TORQUE_RANGE),
+                      friction_rate=fr.float('rate', 1e-3, gt=0.0, within=RATE_RANGE))
+    if d.has('motor') or kind == 'motor':
+        if kind != 'motor':
+            raise ScenarioError(f"{d.path('motor')} is given for a 'spring' drive; use type "
+                                f"'motor' (it may have a spring and a damper too)", source,
+                                d.path('motor'))
+        m = _Fields(d.raw('motor', {}), d.path('motor'), source, _MOTOR_KEYS)
+        function = None
+        if m.has('torque'):
+            function = make_time_function(m.raw('torque'), m.path('torque'), source)
+        values.update(motor_function=function,
+                      motor_scale=m.float('scale', 0.0, within=TORQUE_RANGE),
+                      motor_limit=m.float('limit', math.inf, gt=0.0, within=TORQUE_RANGE),
+                      speed_limit=m.float('speed_limit', math.inf, gt=0.0,
+                                          within=RATE_RANGE))
+    if d.has('stops'):
+        st = _Fields(d.raw('stops'), d.path('stops'), source, _STOP_KEYS)
+        values.update(stops=True,
+                      stop_stiffness=st.float('stiffness', gt=0.0, within=coef),
+                      stop_damping=st.float('damping', 0.0, within=coef))
+    if d.has('latch'):
+        latch = d.float('latch', within=ANGLE_RANGE)
+        if not limits[0] <= latch <= limits[1] or latch == initial:
+            raise ScenarioError(f"{d.path('latch')} must be within the limits "
+                                f'{list(limits)} and differ from initial_angle {initial!r} '
+                                f'(it locks when the angle reaches it), got {latch!r}',
+                                source, d.path('latch'))
+        values['latch'] = latch
+    return Drive(**values)
 
 
 def _after_end(schedule):

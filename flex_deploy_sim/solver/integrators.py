@@ -328,6 +328,21 @@ class Stepper:
         tangents are built afresh or, with ``turned``, the kept ones turned
         (``_element_tangents``).
         """
+        K, T = self._physical_tangent(s0, ev, dt, turned)
+        K_red = T.T @ K @ T
+        # Rows carry res_weights: scale the matrix the same way.
+        w = self.res_weights
+        if isinstance(K_red, np.ndarray):
+            return w[:, None] * K_red
+        return K_red.multiply(w[:, None]).tocsc()
+
+    def _physical_tangent(self, s0, ev, dt, turned=False):
+        """Return ``(K, T)``: the physical tangent (6P, 6P) at ``ev`` and the map T.
+
+        ``dynamics.physical_tangent`` with the scheme's coefficients, the element tangents
+        (``_element_tangents``) and rotational blocks, and ``dynamics.map_matrix`` (6P,
+        n_free) at the iterate's lever arms.
+        """
         model = self.model
         d = ev.data
         newmark = self.newmark if self.end_point else None
@@ -340,13 +355,7 @@ class Stepper:
                                  arm=d['arm'], c_arm=c_arm,
                                  K_e=self._element_tangents(s0, d, turned),
                                  rot_blocks=self._rotation_blocks(d, dt, c_M, c_V))
-        T = dyn.map_matrix(model, d['arm'])
-        K_red = T.T @ K @ T
-        # Rows carry res_weights: scale the matrix the same way.
-        w = self.res_weights
-        if isinstance(K_red, np.ndarray):
-            return w[:, None] * K_red
-        return K_red.multiply(w[:, None]).tocsc()
+        return K, dyn.map_matrix(model, d['arm'])
 
     def _element_tangents(self, s0, d, turned):
         """Return the element tangents (n_el, 18, 18) at the iterate ``d``, or None (rigid).

@@ -37,6 +37,8 @@ class State:
             generalized-alpha scheme (its Newmark update's accelerations, which lag the
             true ones ``a``, ``A``), or None: equal to ``a``, ``A`` (the other schemes, and
             any initial state).
+        hinges: the driven hinges' ``HingeState`` (``solver.driven``), or None when every
+            hinge is prescribed.
     """
 
     t: float
@@ -55,6 +57,7 @@ class State:
     dt_last: float = 0.0
     previous: object = None
     pseudo: object = None
+    hinges: object = None
 
     @classmethod
     def of_fields(cls, **values):

@@ -242,4 +242,4 @@ class CompiledPath:
             t=s0.t + dt, x=x1, R=R1, v=v1, W=W1, a=a1, A=A1, strains=strains,
             hub_angle=s0.hub_angle + turn, reaction_x=r_x, reaction_m=r_m, arm_origin=x_arm,
             step_index=s0.step_index + 1, dt_last=dt, previous=(s0.dt_last, s0.a, s0.A),
-            pseudo=pseudo), res
+            pseudo=pseudo, hinges=None), res
