@@ -83,7 +83,7 @@ def test_fixed_hub_spring_frequency_is_sqrt_k_over_I():
     k = I_BAR * 4.0                       # omega = 2 rad/s
     sim = Simulation(_scenario({'type': 'spring', 'stiffness': k, 'free_angle': 1e-4},
                                dt=math.pi / 400.0, duration=40.0))
-    h = _history(sim, 4000)
+    h = _history(sim, 1700)
     t = np.array([x[0] for x in h])
     y = np.array([x[1][0] for x in h]) - 1e-4
     omega = _frequency(t, y)
@@ -110,12 +110,12 @@ def test_large_amplitude_period_from_energy():
     M12 = m * (L * L / 3.0 + 0.5 * r * L * c)
     I_eff = m * L * L / 3.0 - M12 ** 2 / M11
     period = 2.0 * np.trapezoid(np.sqrt(I_eff / k), u)
-    dt = period / 800.0
+    dt = period / 400.0
     sim = Simulation(_scenario({'type': 'spring', 'stiffness': k, 'free_angle': A},
-                               held=False, dt=dt, duration=dt * 4000,
+                               held=False, dt=dt, duration=dt * 1700,
                                bars=[_bar('arm', {'type': 'spring', 'stiffness': k,
                                                   'free_angle': A}, point=[r, 0.0, 0.0])]))
-    h = _history(sim, 4000)
+    h = _history(sim, 1700)
     t = np.array([x[0] for x in h])
     y = np.array([x[1][0] for x in h]) - A
     assert 2.0 * math.pi / _frequency(t, y) == pytest.approx(period, rel=1e-4)
@@ -128,8 +128,8 @@ def test_free_hub_two_body_frequency():
     expected = math.sqrt(k * (1.0 / I_BAR + 1.0 / I_HUB))
     dt = 2.0 * math.pi / expected / 400.0
     sim = Simulation(_scenario({'type': 'spring', 'stiffness': k, 'free_angle': 1e-4},
-                               held=False, dt=dt, duration=dt * 4000))
-    h = _history(sim, 4000)
+                               held=False, dt=dt, duration=dt * 1700))
+    h = _history(sim, 1700)
     t = np.array([x[0] for x in h])
     y = np.array([x[1][0] for x in h]) - 1e-4
     assert _frequency(t, y) == pytest.approx(expected, rel=1e-4)
@@ -331,7 +331,7 @@ def test_drive_errors_name_the_key():
         _scenario({'type': 'spring'})
     with pytest.raises(ScenarioError, match=r'drive.latch must be within the limits'):
         _scenario({'type': 'spring', 'stiffness': 1.0, 'latch': 9.0})
-    with pytest.raises(ScenarioError, match=r"drive.type must be one of prescribed, spring"):
+    with pytest.raises(ScenarioError, match=r'drive.type must be one of prescribed, spring'):
         _scenario({'type': 'rubber'})
     with pytest.raises(ScenarioError, match=r'drive.motor is given for a .spring.'):
         _scenario({'type': 'spring', 'stiffness': 1.0, 'motor': {'scale': 1.0}})

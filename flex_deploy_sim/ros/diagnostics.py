@@ -83,6 +83,21 @@ def command_stats(commands):
         return [('command stats', f'unavailable: {describe(exc)}')]
 
 
+def latch_text(event):
+    """Return the text of a ``solver.driven.LatchEvent`` (``~/events``, diagnostics)."""
+    return (f'latch {event.name}: at t = {event.t:.9g} s, angle {event.angle:.9g} rad, '
+            f'rate {event.rate:.6g} rad/s, energy lost {event.energy_lost:.6g} J')
+
+
+def latch_values(state):
+    """Return the key-values of the driven hinges' latches at ``state`` (none without)."""
+    hs = getattr(state, 'hinges', None)
+    if hs is None:
+        return []
+    return [(f'latch {ev.name}', f'{latch_text(ev)}; peak torque since '
+                                 f'{hs.peak_latched[ev.hinge]:.6g} N m') for ev in hs.events]
+
+
 def world_frame(sim):
     """Return what the node's world frame is for ``sim``: N, or the orbit frame O."""
     if sim.scenario.orbit is not None:
@@ -205,6 +220,7 @@ class NodeDiagnostics:
                    ('lockstep timeouts', getattr(node, 'lockstep_timeouts', 0))]
         values += [('replayed commands', node.replayed),
                    ('modal recomputations', outputs.modal.recomputations)]
+        values += latch_values(node.sim.state)
         if guard is not None:
             values += guard.values()
         outputs.publish_diagnostics(ns, level, message, values)

@@ -500,6 +500,14 @@ class CommandIntake:
                     check_trajectory_length(count)
             item.msg = deserialize_message(item.data, MESSAGE_CLASSES[kind])
         item.command = self.commander.validate(kind, command_payload(kind, item.msg, now_ns))
+        model = self.sim.model
+        driven = sorted(set(model.driven_hinges) & set(item.command.hinges))
+        if driven:
+            names = ', '.join(model.hinges[k].name for k in driven)
+            raise CommandError(f'hinge_{kind}: {names} is driven by its '
+                               f'{model.hinges[driven[0]].drive.kind} (its angle follows '
+                               f'from the drive, not from commands); command only the '
+                               f'prescribed hinges')
 
     def _validate_wrench(self, item, now_ns):
         """Record ``item``, decode it and turn it into a ``HubWrench`` (or raise why not)."""

@@ -18,6 +18,7 @@ from rclpy.clock import Clock, ClockType
 
 from flex_deploy_sim.errors import ConvergenceError
 from flex_deploy_sim.ros import messages
+from flex_deploy_sim.ros.diagnostics import latch_text
 from flex_deploy_sim.ros.node_parameters import publish_steps
 from flex_deploy_sim.ros.pacing import RealTimePacer
 
@@ -151,12 +152,18 @@ class SteppingLoop:
     def _advance(self):
         """Take one solver step (after due replayed commands); return False on failure."""
         self.before_step()
+        hinges = getattr(self.sim.state, 'hinges', None)
+        n_events = len(hinges.events) if hinges is not None else 0
         try:
             self.sim.advance()
         except ConvergenceError as exc:
             self._fail(str(exc), f'solver failed: {exc}', 'solver step failed')
             return False
         self.steps += 1
+        if hinges is not None:
+            # A latch in this step: an event on ~/events (recorded; replay shows it).
+            for ev in self.sim.state.hinges.events[n_events:]:
+                self.outputs.publish_event(latch_text(ev), self.publishing.clock_ns())
         every = publish_steps(self.cfg['publish_period'], self.sim.dt)
         self.publishing.publish_step(every, self.duration_reached())
         return True

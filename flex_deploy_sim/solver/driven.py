@@ -131,6 +131,8 @@ class DrivenStepper(Stepper):
         model, settings: as ``Stepper``; the model has at least one driven hinge.
     """
 
+    takes_driven_hinges = True
+
     def __init__(self, model, settings, compiled=None):
         if compiled:
             raise ValueError('the compiled step does not take driven hinges; '
@@ -327,13 +329,15 @@ class DrivenStepper(Stepper):
             drv = self.model.hinges[k].drive
             torque[k] = tau[0, j]
             if self.end_point:
-                # The trapezoidal rule in the angle: the mean of the step's end torques.
+                # The trapezoidal rule in time on the powers (generalized-alpha's rates and
+                # angle increments do not pair as the midpoint's do).
                 dis0 = drv.dissipative_torque(hs.angle[k], hs.rate[k])
                 efforts = getattr(self._inputs, 'hinge_efforts', ()) or ()
                 cmd = efforts[k] if k < len(efforts) else None
                 mot0 = drv.motor_torque(s0.t, hs.rate[k], cmd)
-                dissipated[k] -= 0.5 * (dis0 + tau[1, j]) * dq
-                motor[k] += 0.5 * (mot0 + tau[2, j]) * dq
+                w0, w1 = hs.rate[k], d['th_d'][k]
+                dissipated[k] -= 0.5 * dt * (dis0 * w0 + tau[1, j] * w1)
+                motor[k] += 0.5 * dt * (mot0 * w0 + tau[2, j] * w1)
             else:
                 dissipated[k] -= tau[1, j] * dq
                 motor[k] += tau[2, j] * dq
@@ -423,8 +427,11 @@ class DrivenStepper(Stepper):
 
     # -- the impact and the consistent accelerations --------------------------------------------
     def _velocity_maps(self, s, free):
-        """Return ``(M, G, J)``: the mass matrix (6P, 6P), the map of the free masters and
-        of the hinges ``free`` (6P, n_free + len(free)), and the hinges' columns alone."""
+        """Return ``(M, G, J)``: the mass matrix, the velocity map and the hinges' columns.
+
+        ``M`` (6P, 6P); ``G`` (6P, n_free + len(free)): the free masters' map T and the
+        hinges ``free``'s columns ``J`` (6P, len(free)).
+        """
         model = self.model
         M = dyn.physical_tangent(model, s.x, s.R, 0.0, 1.0)
         M = M.toarray() if hasattr(M, 'toarray') else M

@@ -147,7 +147,14 @@ class Stepper:
         n_factorisations: tangent factorisations since the last ``reset``.
     """
 
+    #: Whether the stepper solves for driven hinges' angles (``driven.DrivenStepper``).
+    takes_driven_hinges = False
+
     def __init__(self, model, settings, compiled=None):
+        if model.driven_hinges and not self.takes_driven_hinges:
+            names = ', '.join(model.hinges[k].name for k in model.driven_hinges)
+            raise ValueError(f'the hinges {names} are driven (not prescribed): step them with '
+                             f'solver.driven.DrivenStepper (simulation.make_stepper does)')
         self.model = model
         self.settings = settings
         self.scheme = settings.scheme

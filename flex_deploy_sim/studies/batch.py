@@ -462,6 +462,16 @@ def _summary(sim, summary, wall, csv_path):
         lines.append(f'  hinge {j + 1} ({sim.model.hinge_names[j]}): final angle '
                      f'{last[f"hinge_{j + 1}"]:.6f} rad, peak |torque| '
                      f'{summary.torque_peak[j]:.6g} N m')
+    hs = getattr(sim.state, 'hinges', None)
+    for k in (sim.model.driven_hinges if hs is not None else ()):
+        h = sim.model.hinges[k]
+        ev = [e for e in hs.events if e.hinge == k]
+        state = (f'latched at t = {ev[0].t:.6g} s, rate then {ev[0].rate:.6g} rad/s, '
+                 f'impact loss {ev[0].energy_lost:.6g} J, peak |torque| since '
+                 f'{hs.peak_latched[k]:.6g} N m' if ev else
+                 'not latched' if h.drive.latch is not None else 'no latch')
+        lines.append(f'  {h.name} ({h.drive.kind}): {state}; damper/friction work '
+                     f'{hs.dissipated[k]:.6g} J, motor work {hs.motor_work[k]:.6g} J')
     if summary.bar_tip_peak:
         lines.append('  peak |tip deflection| per bar: ' + ', '.join(
             f'{name} {v:.6g} m' for name, v in zip(tip_columns(sim.scenario),

@@ -1,0 +1,85 @@
+# The Part II Case 1 arm (2 flexible bars, L1 = 129.316 m, IRATIO = 1, hub centre fixed,
+# hub rotation free) deployed not by a schedule but by a preloaded torsion spring in the
+# elbow hinge, slowed by a viscous damper and locked by a latch at the deployed angle (pi).
+# The spring (700 N m/rad about 4 rad) holds 2800 N m of preload at the folded angle and
+# still 600 N m at the latch, so it deploys the arm fully; the damper (8000 N m s/rad)
+# limits the rate. The latch is an exact lock (a plastic impact): its time, the rate at
+# latching and the energy it takes are reported (summary, /diagnostics). Compare
+# spring_stall (a weaker spring that stalls) and `study springs`.
+name: spring_latch
+description: "The Case 1 arm deployed by a preloaded spring with a damper, latched at pi."
+model: elastic                 # Figs. 3 to 5 compare with model: rigid
+duration: 150.0
+output:
+  decimation: 1
+hub:
+  # MRATIO = M / m_hub = 0.2: m_hub = 1459.39 kg / 0.2 (irrelevant: translation fixed)
+  mass: 7296.95
+  # IRATIO = (M L^2 / 3) / I_hub = 1: I_hub = 1459.39 kg * (129.316 m)^2 / 3 / 1
+  # (CASES.md); the same value on all three axes.
+  inertia: [8134945.288922613, 8134945.288922613, 8134945.288922613]
+  translation: fixed           # CASES.md: the hub centre of mass is fixed in space
+  position: [0.0, 0.0, 0.0]
+  initial_rate: zero_momentum  # CASES.md: all momentum zero at t = 0
+  rotation:
+    mode: free                 # CASES.md: the hub rotates freely
+    axis: [0.0, 0.0, 1.0]      # deployment axis (the hinge axes)
+bars:
+  - name: bar1
+    length: 64.658   # L / 2, L = L1 = 300 sqrt(2) ft = 129.316 m (total)
+    elements: 4
+    section:
+      E: 6.8948e10             # 10e6 psi
+      G: 2.6545e10             # 3.85e6 psi
+      shear_factor: 0.5        # CASES.md reading: thin-walled circular tube
+      A: 0.0042364              # 4.56e-2 ft^2
+      Iy: 2.4944e-05            # Iyy = Izz = 2.89e-3 ft^4
+      Iz: 2.4944e-05
+      J: 4.9888e-05   # J = 2 I (CASES.md reading)
+      density: 2671.7          # 3e-3 slug/in^3 (sets the rotary inertia)
+      mass_per_length: 11.285455782733768  # M / L = 1459.39 kg / 129.316 m (CASES.md)
+    connection:              # CASES.md: clamped at the hub centre along +x
+      type: clamp
+      point: [0.0, 0.0, 0.0]
+      direction: [1.0, 0.0, 0.0]
+      up: [0.0, 0.0, 1.0]
+  - name: bar2
+    length: 64.658   # L / 2, L = L1 = 300 sqrt(2) ft = 129.316 m (total)
+    elements: 4
+    section:
+      E: 6.8948e10             # 10e6 psi
+      G: 2.6545e10             # 3.85e6 psi
+      shear_factor: 0.5        # CASES.md reading: thin-walled circular tube
+      A: 0.0042364              # 4.56e-2 ft^2
+      Iy: 2.4944e-05            # Iyy = Izz = 2.89e-3 ft^4
+      Iz: 2.4944e-05
+      J: 4.9888e-05   # J = 2 I (CASES.md reading)
+      density: 2671.7          # 3e-3 slug/in^3 (sets the rotary inertia)
+      mass_per_length: 11.285455782733768  # M / L = 1459.39 kg / 129.316 m (CASES.md)
+    connection:
+      type: hinge
+      # accordion fold; consecutive hinges open in opposite senses (axis +z) so
+      # that bar 3 stays parallel to bar 1 (CASES.md)
+      axis: [0.0, 0.0, 1.0]
+      offset: 3.141592653589793  # pi: folded back at hinge angle 0
+      initial_angle: 0.0
+      limits: [-0.5, 3.5]
+      drive:
+        type: spring
+        stiffness: 700.0       # N m/rad
+        free_angle: 4.0        # rad: the spring's unloaded angle (preload 2800 N m at 0)
+        damping: 8000.0        # N m s/rad
+        latch: 3.141592653589793   # locks when deployed
+loads: []
+orbit: null
+solver:
+  scheme: generalized_alpha   # damps the root node's local mode that the release excites
+  rho_inf: 0.5
+  dt: 0.1
+  convergence: residual
+  residual_tol: 1.0e-8
+  increment_tol: 0.01          # the report's Lambda
+  max_iterations: 25
+  max_step_cuts: 4
+  predictor: auto
+  rotary_inertia: true
