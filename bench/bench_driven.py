@@ -5,7 +5,8 @@
 The bundled ``spring_latch`` (the Case 1 arm, its elbow hinge driven by a spring and a
 damper) against the same scenario with the elbow hinge prescribed (the cycloidal schedule
 of ``case1_2bar_L1_iratio1``), same mesh, scheme (generalized-alpha, rho_inf 0.5), step
-and tolerance; both on the Python solver path (the one that takes driven hinges). Each
+and tolerance; both on the Python solver path (the one that takes driven hinges), and the
+prescribed one also on the compiled path (``--compiled``; its first start compiles). Each
 measurement is ``--steps`` steps from the initial state after ``Simulation.reset``; the two
 blocks alternate within each of ``--repeat`` rounds; reported are the medians of the wall
 time per step and the Newton iterations per step, and the ratio driven / prescribed.
@@ -48,16 +49,21 @@ def main(argv=None):
     p.add_argument('--steps', type=int, default=100)
     p.add_argument('--repeat', type=int, default=5)
     p.add_argument('--model', default='elastic', choices=('elastic', 'rigid'))
+    p.add_argument('--compiled', action='store_true',
+                   help='also time the prescribed scenario on the compiled path')
     args = p.parse_args(argv)
     driven = Simulation('spring_latch', overrides=[f'model={args.model}'])
     prescribed = Simulation(_prescribed(args.model))
     prescribed.stepper = Stepper(prescribed.model, prescribed.scenario.solver, compiled=False)
     prescribed.reset()
-    for sim in (driven, prescribed):
+    order = [('driven', driven), ('prescribed', prescribed)]
+    if args.compiled:
+        fast = Simulation(_prescribed(args.model))
+        order.append(('compiled', fast))
+    for _, sim in order:
         _block(sim, 2)
-    runs = {'driven': [], 'prescribed': []}
+    runs = {name: [] for name, _ in order}
     for r in range(args.repeat):
-        order = [('driven', driven), ('prescribed', prescribed)]
         for name, sim in (order if r % 2 == 0 else order[::-1]):
             runs[name].append(_block(sim, args.steps))
     wall = {k: statistics.median(v[0] for v in runs[k]) for k in runs}
@@ -69,6 +75,8 @@ def main(argv=None):
     print(f'  ratio driven / prescribed: {wall["driven"] / wall["prescribed"]:.3f} per step, '
           f'{(wall["driven"] / its["driven"]) / (wall["prescribed"] / its["prescribed"]):.3f} '
           f'per iteration')
+    if 'compiled' in runs:
+        print(f'  prescribed, Python / compiled: {wall["prescribed"] / wall["compiled"]:.1f}')
 
 
 if __name__ == '__main__':

@@ -31,5 +31,6 @@
     max_jerk: 0.0                     # rad/s^3, jerk limit of moves; 0 = max_accel^2/max_rate
     diagnostics_period: 1.0           # wall s between diagnostic statuses; 0.0 = every sample
     wrench_timeout: 0.0               # sim s a ~/hub/wrench is held; 0.0 = until the next one
+    effort_timeout: 0.0               # sim s a ~/hinge_efforts torque is held; 0.0 = until the next one
     wrench_lockstep: false            # wait for a ~/hub/wrench answering each sample
     lockstep_timeout: 1.0             # wall s the lockstep waits before stepping on (WARN)

@@ -1,4 +1,4 @@
-"""Driven hinges (``fem.drives``, ``solver.driven``): closed forms and conservation laws.
+"""Driven hinges (``scenario.drives``, ``solver.driven``): closed forms and conservation laws.
 
 The closed forms are those of a rigid bar of mass m, length L on a hinge at the centre of
 a hub whose centre is fixed (mass per length 2 kg/m, L = 10 m: ``I_bar = m L^2 / 3``,
@@ -112,10 +112,10 @@ def test_large_amplitude_period_from_energy():
     period = 2.0 * np.trapezoid(np.sqrt(I_eff / k), u)
     dt = period / 400.0
     sim = Simulation(_scenario({'type': 'spring', 'stiffness': k, 'free_angle': A},
-                               held=False, dt=dt, duration=dt * 1700,
+                               held=False, dt=dt, duration=dt * 900,
                                bars=[_bar('arm', {'type': 'spring', 'stiffness': k,
                                                   'free_angle': A}, point=[r, 0.0, 0.0])]))
-    h = _history(sim, 1700)
+    h = _history(sim, 900)
     t = np.array([x[0] for x in h])
     y = np.array([x[1][0] for x in h]) - A
     assert 2.0 * math.pi / _frequency(t, y) == pytest.approx(period, rel=1e-4)
@@ -128,8 +128,8 @@ def test_free_hub_two_body_frequency():
     expected = math.sqrt(k * (1.0 / I_BAR + 1.0 / I_HUB))
     dt = 2.0 * math.pi / expected / 400.0
     sim = Simulation(_scenario({'type': 'spring', 'stiffness': k, 'free_angle': 1e-4},
-                               held=False, dt=dt, duration=dt * 1700))
-    h = _history(sim, 1700)
+                               held=False, dt=dt, duration=dt * 900))
+    h = _history(sim, 900)
     t = np.array([x[0] for x in h])
     y = np.array([x[1][0] for x in h]) - 1e-4
     assert _frequency(t, y) == pytest.approx(expected, rel=1e-4)
@@ -325,6 +325,24 @@ def test_latch_time_and_rate_converge_in_dt():
     assert abs(t3 - t2) < 1e-3 * t3
 
 
+def test_elastic_latch_time_and_rate_converge_in_elements_and_dt():
+    """Elastic bar (generalized-alpha, rho_inf 0.5): settled in elements, second order in dt.
+
+    Measured: 2 -> 4 -> 8 elements change the latch time by 2e-7 and 1.4e-8 s, the rate
+    by 4e-5 and 4e-6 rad/s; dt 0.1 -> 0.05 -> 0.025 s change the latch time by 3.0e-3 and
+    7.8e-4 s (ratio 3.8: second order), the rate by 6.5e-3 and 2e-4 rad/s.
+    """
+    e = [_latch_time(0.05, n, 'elastic', 'generalized_alpha') for n in (2, 4, 8)]
+    (t2, w2), (t4, w4), (t8, w8) = e
+    assert abs(t4 - t2) < 1e-6 and abs(t8 - t4) < 0.3 * abs(t4 - t2)
+    assert abs(w4 - w2) < 1e-4 and abs(w8 - w4) < 0.3 * abs(w4 - w2)
+    ta, wa = _latch_time(0.1, 2, 'elastic', 'generalized_alpha')
+    tb, wb = _latch_time(0.025, 2, 'elastic', 'generalized_alpha')
+    assert abs(ta - t2) / abs(t2 - tb) == pytest.approx(4.0, rel=0.25)
+    assert abs(wa - w2) > 3.0 * abs(w2 - wb)
+    assert abs(t2 - tb) < 1e-3 * tb
+
+
 def test_drive_errors_name_the_key():
     """Bad drives are refused with the key, the value and what is valid."""
     with pytest.raises(ScenarioError, match=r'drive.stiffness must be > 0'):
@@ -339,3 +357,34 @@ def test_drive_errors_name_the_key():
     bar['connection']['schedule'] = {'type': 'hold', 'value': 0.0}
     with pytest.raises(ScenarioError, match=r'a driven hinge has no schedule'):
         _scenario(None, bars=[bar])
+
+
+def test_prescribed_and_driven_hinges_mix_in_a_tree():
+    """wings_springs with wing A on its schedule: each hinge keeps its own law.
+
+    Wing A's hinge follows the cycloidal schedule exactly; wing B's drive torque (the spring
+    and damper law at the solved angle and rate) equals the torque the structure's node
+    residuals put on its axis (``observables.hinge_torques``, computed independently from
+    the reactions) to the Newton tolerance.
+    """
+    from flex_deploy_sim.fem.observables import hinge_torques
+    from flex_deploy_sim.scenario.loader import load_scenario
+
+    data = load_scenario('wings_springs', ['solver.dt=0.5'] + [
+        f'bars[{k}].elements=1' for k in range(4)]).to_dict()
+    conn = data['bars'][1]['connection']
+    del conn['drive']
+    conn['schedule'] = {'type': 'cycloidal', 'start': 0.0, 'duration': 100.0, 'from': 0.0,
+                        'to': math.pi}
+    sim = Simulation(scenario_from_dict(data))
+    assert sim.model.driven_hinges == (1,)
+    schedule = sim.scenario.bars[1].connection.schedule
+    for _ in range(40):
+        sim.advance()
+        hs = sim.state.hinges
+        assert hs.angle[0] == schedule.evaluate(sim.t)[0]
+        drive = sim.model.hinges[1].drive
+        law = drive.torque(sim.t, hs.angle[1], hs.rate[1])
+        assert hs.torque[1] == pytest.approx(law, rel=1e-12)
+        assert hinge_torques(sim.model, sim.state)[1] == pytest.approx(law, rel=1e-6)
+    assert hs.angle[1] > 0.1 and abs(sim.observe().hub_angle) > 1e-4

@@ -38,8 +38,8 @@ import scipy.sparse as sp
 
 from flex_deploy_sim.errors import ScenarioError
 from flex_deploy_sim.fem import beam
-from flex_deploy_sim.fem.drives import Drive, PRESCRIBED
 from flex_deploy_sim.fem.rotations import cross, exp_so3, exp_so3_one
+from flex_deploy_sim.scenario.drives import Drive, PRESCRIBED
 from flex_deploy_sim.scenario.loader import Hinge
 
 
@@ -66,7 +66,7 @@ class HingeDef:
         bar: the outer bar's index; parent_bar: the parent bar's index, -1 for the hub.
         Q_pre: a hub hinge's root section frame at angle 0, ``dcm_BS`` (3, 3); None on a
             bar.
-        drive: the hinge's ``fem.drives.Drive`` (``PRESCRIBED``: its schedule gives the
+        drive: the hinge's ``scenario.drives.Drive`` (``PRESCRIBED``: its schedule gives the
             angle; else the angle is an unknown, ``solver.driven``).
     """
 

@@ -216,6 +216,8 @@ class NodeDiagnostics:
         values += [(f'rejected commands ({k})', n) for k, n in node.rejected.items()]
         values += [(f'accepted commands ({k})', n) for k, n in node.accepted.items()]
         values += command_stats(node.commands)
+        efforts = getattr(node, 'efforts', None)
+        values += [('hinge efforts', efforts.status()[1] if efforts is not None else 'none')]
         values += [('hub wrench', wrench_text),
                    ('lockstep timeouts', getattr(node, 'lockstep_timeouts', 0))]
         values += [('replayed commands', node.replayed),

@@ -49,12 +49,14 @@ from flex_deploy_sim.ros import outputs as out_mod
 from flex_deploy_sim.ros.callback_guard import describe, error_safely, stderr_line
 from flex_deploy_sim.ros.callback_guard import warning_safely
 from flex_deploy_sim.ros.commands import check_trajectory_length, HingeCommander
+from flex_deploy_sim.ros.hinge_efforts import EFFORT_KIND, efforts_from_message
 from flex_deploy_sim.ros.hub_wrench import wrench_from_message, WRENCH_KIND
 from flex_deploy_sim.scenario.schedules import Hold
 
 #: Message class of each command kind, and of the ``events`` topic.
 MESSAGE_CLASSES = {'events': String, 'targets': JointState, 'trajectory': JointTrajectory,
-                   'array': Float64MultiArray, WRENCH_KIND: WrenchStamped}
+                   'array': Float64MultiArray, WRENCH_KIND: WrenchStamped,
+                   EFFORT_KIND: JointState}
 #: Every command kind the node takes: the hinge kinds and the hub wrench.
 INPUT_KINDS = tuple(out_mod.COMMAND_TOPICS)
 #: Commands queued per command topic before the middleware drops the oldest.
@@ -253,8 +255,9 @@ class CommandIntake:
 
     def __init__(self, node, sim, outputs, commander, clock_ns, qos, wrench=None,
                  wrench_frames=('hub', 'world', False), on_wrench=None, guard=None,
-                 refusal=None):
+                 refusal=None, efforts=None):
         self.node = node
+        self.efforts = efforts
         self.guard = guard
         self.refusal = refusal
         self.wrench = wrench
@@ -425,6 +428,8 @@ class CommandIntake:
         """
         if kind == WRENCH_KIND:
             return self._handle_wrench_burst(taken)
+        if kind == EFFORT_KIND:
+            return self._handle_effort_burst(taken)
         sim = self.sim
         now_ns = self.clock_ns()
         valid = []
@@ -500,8 +505,8 @@ class CommandIntake:
                     check_trajectory_length(count)
             item.msg = deserialize_message(item.data, MESSAGE_CLASSES[kind])
         item.command = self.commander.validate(kind, command_payload(kind, item.msg, now_ns))
-        model = self.sim.model
-        driven = sorted(set(model.driven_hinges) & set(item.command.hinges))
+        model = getattr(self.sim, 'model', None)
+        driven = sorted(set(model.driven_hinges) & set(item.command.hinges)) if model else ()
         if driven:
             names = ', '.join(model.hinges[k].name for k in driven)
             raise CommandError(f'hinge_{kind}: {names} is driven by its '
@@ -551,3 +556,41 @@ class CommandIntake:
         if self.on_wrench is not None:
             self.on_wrench()
         return 1
+
+    def _validate_effort(self, item, now_ns):
+        """Record ``item``, decode it and turn it into ``{hinge: torque}`` (or raise why not)."""
+        self.outputs.record_command(EFFORT_KIND, item.data, now_ns)
+        self._check_refusal()
+        if item.msg is None:
+            item.msg = deserialize_message(item.data, JointState)
+        if self.efforts is None:
+            raise CommandError('hinge_efforts: this node takes no hinge efforts')
+        item.command = efforts_from_message(item.msg, self.sim.model)
+
+    def _handle_effort_burst(self, taken):
+        """Record and validate every effort command of ``taken``; hold them in order.
+
+        A later command of the burst replaces an earlier one's torques for the hinges it
+        names. Returns the number applied.
+        """
+        now_ns = self.clock_ns()
+        merged = {}
+        n = 0
+        for item in taken:
+            self._received += 1
+            if not self._guarded(EFFORT_KIND, self._validate_effort, item, now_ns):
+                continue
+            merged.update(item.command)
+            n += 1
+        self.batches += 1
+        if not n:
+            return 0
+        try:
+            self.efforts.apply(merged, now_ns)
+        except Exception as exc:                          # noqa: B902 - nothing changes
+            for _ in range(n):
+                self._reject(EFFORT_KIND, exc, internal=True)
+            return 0
+        self._applied += n
+        self.accepted[EFFORT_KIND] += n
+        return n

@@ -50,6 +50,7 @@ PARAMETER_HELP = """parameters (set with --ros-args -p NAME:=VALUE or --params-f
   diagnostics_period     wall s between diagnostic statuses; 0 = every sample [1.0]
   wrench_timeout         sim s a ~/hub/wrench is held before it drops to zero; 0 = never [0.0]
   wrench_lockstep        wait for a ~/hub/wrench answering each sample [false]
+  effort_timeout         sim s a ~/hinge_efforts torque is held; 0 = never [0.0]
   lockstep_timeout       wall s the lockstep waits before it steps on (WARN) [1.0]
 """
 
@@ -148,6 +149,10 @@ PARAMETERS = (
     ParameterSpec('wrench_timeout', 0.0, 'double',
                   'sim seconds a ~/hub/wrench is held without a newer one before it drops '
                   'to zero (WARN); 0 = held until the next', 0.0, MAX_SECONDS),
+    ParameterSpec('effort_timeout', 0.0, 'double',
+                  'sim seconds a ~/hinge_efforts torque is held without a newer one before '
+                  "the motor goes back to its drive's own torque (WARN); 0 = held until the "
+                  'next', 0.0, MAX_SECONDS),
     ParameterSpec('wrench_lockstep', False, 'bool',
                   'after each published sample, wait for a ~/hub/wrench stamped at that '
                   'sample (a controller in the loop: one sample of delay at any pace)'),

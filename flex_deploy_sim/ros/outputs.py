@@ -48,13 +48,15 @@ STATE_TOPICS = {
     'markers': ('~/markers', 'visualization_msgs/msg/MarkerArray'),
     'diagnostics': ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
 }
-#: Command topics: command kind (the hinge kinds of :mod:`flex_deploy_sim.ros.commands`, and
-#: ``wrench``: :mod:`flex_deploy_sim.ros.hub_wrench`) -> (name, type).
+#: Command topics: command kind (the hinge kinds of :mod:`flex_deploy_sim.ros.commands`,
+#: ``wrench``: :mod:`flex_deploy_sim.ros.hub_wrench`, ``effort``:
+#: :mod:`flex_deploy_sim.ros.hinge_efforts`) -> (name, type).
 COMMAND_TOPICS = {
     'targets': ('~/hinge_targets', 'sensor_msgs/msg/JointState'),
     'trajectory': ('~/hinge_trajectory', 'trajectory_msgs/msg/JointTrajectory'),
     'array': ('~/hinge_commands', 'std_msgs/msg/Float64MultiArray'),
     'wrench': ('~/hub/wrench', 'geometry_msgs/msg/WrenchStamped'),
+    'effort': ('~/hinge_efforts', 'sensor_msgs/msg/JointState'),
 }
 #: Event topics: what happened to the run besides stepping (``reset``), published and
 #: recorded so that a re-simulation from the recording repeats it.

@@ -54,6 +54,7 @@ from flex_deploy_sim.ros.callback_guard import CallbackGuard
 from flex_deploy_sim.ros.command_replay import CommandReplay, load_replay
 from flex_deploy_sim.ros.diagnostics import NodeDiagnostics, timer_period, world_frame
 from flex_deploy_sim.ros.diagnostics import written_messages
+from flex_deploy_sim.ros.hinge_efforts import EffortInput
 from flex_deploy_sim.ros.hub_wrench import WrenchInput
 from flex_deploy_sim.ros.node_commands import CommandIntake, hold_current_angles
 from flex_deploy_sim.ros.node_commands import make_commander
@@ -160,11 +161,13 @@ class SimNode(Node):
         self.diagnostics = NodeDiagnostics(self, L0_N)
         self.publishing = SamplePublisher(self.sim, self.outputs, self.publish_diagnostics)
         self.wrench = WrenchInput(self.sim, cfg['wrench_timeout'])
+        self.efforts = EffortInput(self.sim, cfg['effort_timeout'])
         self.commands = CommandIntake(
             self, self.sim, self.outputs, commander, self.clock_ns, qos, wrench=self.wrench,
             wrench_frames=(cfg['hub_frame_id'], cfg['frame_id'],
                            self.sim.scenario.orbit is not None),
-            on_wrench=self._wake, guard=self.guard, refusal=self._refusal)
+            on_wrench=self._wake, guard=self.guard, refusal=self._refusal,
+            efforts=self.efforts)
         self._lockstep_wait = None
         self.lockstep_timeouts = 0
         guard = self.guard
@@ -291,6 +294,13 @@ class SimNode(Node):
                 f'time (wrench_timeout): the hub wrench drops to zero at '
                 f'{self.clock_ns() * 1e-9:.9g} s')
             self.publish_diagnostics()
+        dropped = self.efforts.expire(self.clock_ns())
+        if dropped:
+            self.get_logger().warning(
+                f'~/hinge_efforts: no new effort for {", ".join(dropped)} for '
+                f'{self.cfg["effort_timeout"]:g} s of sim time (effort_timeout): back to the '
+                f"drive's own torque at {self.clock_ns() * 1e-9:.9g} s")
+            self.publish_diagnostics()
 
     def _refusal(self):
         """Return why commands are refused now (the node stopped after a failure), or None."""
@@ -377,6 +387,7 @@ class SimNode(Node):
         self.outputs.publish_event('reset', last)
         self.sim.reset()
         self.wrench.reset()
+        self.efforts.reset()
         self._apply_auto_deploy()
         self.publishing.continue_after(last)
         self.stepping.restart()
@@ -435,6 +446,8 @@ class SimNode(Node):
             self.stepping.pacer.restart()
         if 'wrench_timeout' in updates:
             self.wrench.set_timeout(updates['wrench_timeout'])
+        if 'effort_timeout' in updates:
+            self.efforts.set_timeout(updates['effort_timeout'])
         if 'diagnostics_period' in updates:
             self._diagnostics_timer.timer_period_ns = int(round(
                 timer_period(updates['diagnostics_period']) * 1e9))

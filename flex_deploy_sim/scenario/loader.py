@@ -35,8 +35,8 @@ import numpy as np
 import yaml
 
 from flex_deploy_sim.errors import ScenarioError, short_repr
-from flex_deploy_sim.fem.drives import Drive, DRIVE_TYPES, PRESCRIBED
 from flex_deploy_sim.resources import file_kind
+from flex_deploy_sim.scenario.drives import Drive, DRIVE_TYPES, PRESCRIBED
 from flex_deploy_sim.scenario.schedules import (_describe, _Fields, ANGLE_RANGE, check_float,
                                                 check_vector, FACTOR_RANGE, FREQUENCY_RANGE,
                                                 Hold, join_path, make_schedule,
@@ -910,7 +910,7 @@ def _connection(data, k, where, source, has_hub, duration, earlier=(), name=None
 
 
 def _drive(f, limits, initial, source):
-    """Return the ``Drive`` of a hinge's ``drive`` mapping (``fem.drives``)."""
+    """Return the ``Drive`` of a hinge's ``drive`` mapping (``scenario.drives``)."""
     if not f.has('drive'):
         return PRESCRIBED
     where = f.path('drive')

@@ -1,6 +1,6 @@
 """Driven hinges: the free hinge angles as unknowns of the step's Newton system.
 
-A hinge whose ``drive`` is not prescribed (``fem.drives``) has its angle ``theta_k`` as an
+A hinge whose ``drive`` is not prescribed (``scenario.drives``) has its angle ``theta_k`` as an
 unknown next to the free master dofs: ``z = (x, R, theta_free)``. Its rates follow from
 the scheme as the nodes' do (Newmark for the end-point schemes, the midpoint relation for
 the midpoint scheme), the slave maps take the iterate's angle, rate and acceleration, and
@@ -17,8 +17,8 @@ end-point schemes hold the equation at ``t_n+1``, the midpoint scheme at the mid
 
 The tangent is the prescribed one bordered by the hinges' rows and columns: the rows
 analytic (``J_k^T K T`` plus the turn of the axis and the lever arms with the master), the
-columns by central differences of the residual in ``theta_k`` (two evaluations per free
-hinge per factorisation).
+columns by forward differences of the residual in ``theta_k`` (one evaluation per free
+hinge per factorisation; their 1e-6 relative error slows Newton only below that).
 
 A latch (``drive.latch``) is an exact lock: the step in which the angle reaches the latch
 is split at the instant it does (found by the secant rule on the substep, to 1e-11 rad),
@@ -43,10 +43,11 @@ from flex_deploy_sim.fem.observables import hinge_torques
 from flex_deploy_sim.fem.rotations import cross
 from flex_deploy_sim.solver.integrators import Stepper
 from flex_deploy_sim.solver.linear import lu_solver
-from flex_deploy_sim.solver.schemes import midpoint_update, newmark_update
+from flex_deploy_sim.solver.schemes import (midpoint_update, newmark_update,
+                                            tangent_coefficients)
 from flex_deploy_sim.solver.state import _freeze, initial_state, StepReport
 
-# The angle step of the tangent's differenced hinge columns [rad].
+# The angle step of the tangent's differenced hinge columns [rad] (forward differences).
 FD_ANGLE = 1e-6
 # The latch instant is found to this angle [rad], in at most LATCH_ITERATIONS solves.
 LATCH_TOL = 1e-11
@@ -111,6 +112,11 @@ class _Fixed:
         return self.angle, self.rate, self.accel
 
 
+def newmark_rate_slope(newmark, dt):
+    """Return ``d theta_dot_1 / d theta_1`` of the end-point schemes (``c_V``)."""
+    return tangent_coefficients(newmark, dt)[2]
+
+
 def drive_energy(model, hinges):
     """Return the stored energy of every drive's spring and stops [J] at ``hinges``."""
     return float(sum(h.drive.potential(hinges.angle[h.index]) for h in model.hinges
@@ -132,6 +138,9 @@ class DrivenStepper(Stepper):
     """
 
     takes_driven_hinges = True
+    #: Build the tangent's hinge columns by differences of the residual (one evaluation per
+    #: hinge) instead of from the physical tangent (``_columns``).
+    differenced_columns = False
 
     def __init__(self, model, settings, compiled=None):
         if compiled:
@@ -157,7 +166,7 @@ class DrivenStepper(Stepper):
                         torque=zeros, dissipated=zeros, motor_work=zeros,
                         impact_loss=zeros, peak_latched=zeros, latched=(False,) * n)
         s = replace(s, hinges=hs)
-        return self.consistent(s, inputs)
+        return self.consistent(s, inputs, rigid_modes=not self.model.rigid)
 
     def free_hinges(self, state):
         """Return the indices of the hinges whose angle is an unknown at ``state``."""
@@ -274,18 +283,85 @@ class DrivenStepper(Stepper):
             keep = cols >= 0
             rows[j, cols[keep]] += c_arm * geo[keep]
         rows /= self.L
-        x1m, R1m, th_free = d['z']
-        inputs = self._inputs
-        cols = np.zeros((n + n_h, n_h))
-        for j in range(n_h):
-            e = np.zeros(n_h)
-            e[j] = FD_ANGLE
-            r_p = self._evaluate(s0, (x1m, R1m, th_free + e), dt, inputs).r
-            r_m = self._evaluate(s0, (x1m, R1m, th_free - e), dt, inputs).r
-            cols[:, j] = (r_p - r_m) / (2.0 * FD_ANGLE)
+        if self.differenced_columns:
+            cols = self._differenced_columns(s0, ev, dt)
+        else:
+            cols = self._columns(s0, ev, dt, K, T, c_arm)
         rows[:, n:] = cols[n:]
         out = np.vstack([np.hstack([self.res_weights[:, None] * K_red, cols[:n]]), rows])
         return out if out.shape[0] <= dyn.DENSE_MAX_DOFS else sp.csc_matrix(out)
+
+    def _differenced_columns(self, s0, ev, dt):
+        """Return the tangent's hinge columns by forward differences (n + n_h, n_h)."""
+        x1m, R1m, th_free = ev.data['z']
+        n_h = len(self._free)
+        cols = np.zeros((ev.r.size, n_h))
+        for j in range(n_h):
+            e = np.zeros(n_h)
+            e[j] = FD_ANGLE
+            r_p = self._evaluate(s0, (x1m, R1m, th_free + e), dt, self._inputs).r
+            cols[:, j] = (r_p - ev.r) / FD_ANGLE
+        return cols
+
+    def _columns(self, s0, ev, dt, K, T, c_arm):
+        """Return the tangent's hinge columns (n + n_h, n_h), weighted as the residual.
+
+        A hinge's increment moves the nodes beyond it by ``J_k`` (end geometry), so its
+        column is ``T^T K J_k`` on the masters' rows and ``J_j^T K J_k`` on the hinges'
+        (the physical tangent holds the inertia of the scheme's rates), plus the turn of
+        the lever arms with the hinge (rigid model) and the drive's own derivative
+        ``d tau / d theta_1`` (through the scheme's rate; by differences of the drive law,
+        a scalar function).
+        """
+        model = self.model
+        d = ev.data
+        n, n_h, P = model.n_free, len(self._free), model.n_nodes
+        J = np.zeros((6 * P, n_h))
+        for j, k in enumerate(self._free):
+            h = model.hinges[k]
+            nodes = self.nodes[k]
+            a_N = d['R'][h.outer_root] @ h.axis_S
+            Jk = np.zeros((P, 6))
+            Jk[nodes, :3] = cross(a_N[None, :], d['x'][nodes] - d['x'][h.outer_root])
+            Jk[nodes, 3:] = a_N
+            J[:, j] = Jk.ravel()
+        KJ = K @ J
+        cols = np.zeros((n + n_h, n_h))
+        cols[:n] = self.res_weights[:, None] * (T.T @ KJ)
+        cols[n:] = (J.T @ KJ) / self.L
+        for j, k in enumerate(self._free):
+            nodes = self.nodes[k]
+            if model.rigid:
+                # The masters' moments take arm x r_x: the arms turn with the hinge.
+                dx = J.reshape(P, 6, n_h)[nodes, :3, j]
+                geo = cross(dx, d['r_x'][nodes]).sum(0)
+                mdofs = self._dof[model.master[nodes[0]], 3:]
+                keep = mdofs >= 0
+                cols[mdofs[keep], j] += c_arm * geo[keep] / self.L
+                a_N, arm, _ = self._axis_and_arms(s0, d, k)
+                cols[n + j, j] += c_arm * (a_N @ cross(cross(a_N[None, :], arm),
+                                                       d['r_x'][nodes]).sum(0)) / self.L
+            cols[n + j, j] -= self._drive_slope(s0, d, dt, k) / self.L
+        return cols
+
+    def _drive_slope(self, s0, d, dt, k):
+        """Return ``d tau / d theta_1`` of hinge k's drive where its equation holds."""
+        drv = self.model.hinges[k].drive
+        hs = s0.hinges
+        efforts = getattr(self._inputs, 'hinge_efforts', ()) or ()
+        cmd = efforts[k] if k < len(efforts) else None
+        th1, w1 = d['th'][k], d['th_d'][k]
+        if self.end_point:
+            t, dang, drate = s0.t + dt, 1.0, newmark_rate_slope(self.newmark, dt)
+            ang, rate = th1, w1
+        else:
+            t, dang, drate = s0.t + 0.5 * dt, 0.5, 1.0 / dt
+            ang, rate = 0.5 * (hs.angle[k] + th1), (th1 - hs.angle[k]) / dt
+        h = 1e-7 * max(1.0, abs(ang))
+        g = 1e-7 * max(1.0, abs(rate))
+        t_a = (drv.torque(t, ang + h, rate, cmd) - drv.torque(t, ang - h, rate, cmd)) / (2 * h)
+        t_r = (drv.torque(t, ang, rate + g, cmd) - drv.torque(t, ang, rate - g, cmd)) / (2 * g)
+        return t_a * dang + t_r * drate
 
     def _apply(self, z, dz):
         n = self.model.n_free
@@ -426,6 +502,40 @@ class DrivenStepper(Stepper):
         return best, h, its
 
     # -- the impact and the consistent accelerations --------------------------------------------
+    def _rigid_maps(self, s, free):
+        """Return ``(M, G)``: the mass matrix and the map of the structure moving rigidly.
+
+        The columns: the hub's free dofs turning and moving every node with it, and each
+        hinge of ``free`` turning every node beyond it about its axis (``consistent``).
+        """
+        model = self.model
+        M = dyn.physical_tangent(model, s.x, s.R, 0.0, 1.0)
+        M = M.toarray() if hasattr(M, 'toarray') else M
+        P = model.n_nodes
+        cols = []
+        hub = self._dof[0]
+        for c in range(3):
+            if hub[c] >= 0:
+                g = np.zeros((P, 6))
+                g[:, c] = 1.0
+                cols.append(g.ravel())
+        for c in range(3):
+            if hub[3 + c] >= 0:
+                e = np.eye(3)[c]
+                g = np.zeros((P, 6))
+                g[:, :3] = cross(e[None, :], s.x - s.x[0])
+                g[:, 3:] = e
+                cols.append(g.ravel())
+        for k in free:
+            h = model.hinges[k]
+            nodes = np.asarray(h.outer_nodes)
+            a_N = s.R[h.outer_root] @ h.axis_S
+            g = np.zeros((P, 6))
+            g[nodes, :3] = cross(a_N[None, :], s.x[nodes] - s.x[h.outer_root])
+            g[nodes, 3:] = a_N
+            cols.append(g.ravel())
+        return M, np.column_stack(cols) if cols else np.zeros((6 * P, 0))
+
     def _velocity_maps(self, s, free):
         """Return ``(M, G, J)``: the mass matrix, the velocity map and the hinges' columns.
 
@@ -482,11 +592,19 @@ class DrivenStepper(Stepper):
         _freeze(v, W, new.rate, new.impact_loss)
         return replace(s, v=v, W=W, hinges=new, previous=None)
 
-    def consistent(self, s, inputs):
+    def consistent(self, s, inputs, rigid_modes=False):
         """Return ``s`` with accelerations that satisfy the equations of motion at ``s.t``.
 
         Unknowns: the free masters' accelerations and the free hinges'; the equations are
         linear in them with the generalised mass matrix ``G^T M G``.
+
+        ``rigid_modes``: the elastic model's start. There the instantaneous response to a
+        drive's step in torque is the outer bar's root node's alone (its small rotary
+        inertia: some 1e5 rad/s^2 for a few hundred N m, a local mode far above what the
+        step resolves), and the schemes started from it take a rate of hundreds of rad/s
+        in their first step. Instead the acceleration imbalance is projected on the
+        structure moving rigidly (``_rigid_maps``: the hub and each free hinge turning
+        everything beyond it), the response the step resolves.
         """
         model = self.model
         free = self.free_hinges(s)
@@ -504,10 +622,13 @@ class DrivenStepper(Stepper):
         f_int, m_int, _ = dyn.internal_forces(model, x, R)
         f_ext, m_ext = dyn.external_loads(model, s.t, x, R, inputs)
         r_x, r_m = f_in + f_int - f_ext, m_in + m_int - m_ext
-        M, G, _ = self._velocity_maps(replace(s, x=x, R=R), free)
+        if rigid_modes:
+            M, G = self._rigid_maps(replace(s, x=x, R=R), free)
+        else:
+            M, G, _ = self._velocity_maps(replace(s, x=x, R=R), free)
         r = np.hstack([r_x, r_m]).ravel()
         rhs = G.T @ r
-        n = model.n_free
+        n = G.shape[1] - len(free)
         efforts = getattr(inputs, 'hinge_efforts', ()) or ()
         for j, k in enumerate(free):
             cmd = efforts[k] if k < len(efforts) else None

@@ -15,7 +15,8 @@ Sub-commands:
 - ``study part1``: the seed report's Part I study (:mod:`flex_deploy_sim.studies.part1`);
   ``study part2`` its Part II studies; ``study hold`` the hub torque that holds the attitude
   during a deployment (:mod:`flex_deploy_sim.studies.hold`); ``study wings`` two wings, one
-  late (:mod:`flex_deploy_sim.studies.wings`).
+  late (:mod:`flex_deploy_sim.studies.wings`); ``study springs`` a spring-deployed, latched
+  arm (:mod:`flex_deploy_sim.studies.springs`).
 - ``plot RUN``: one figure of a run's CSV or MCAP (:mod:`flex_deploy_sim.studies.plot`).
 - ``animate RUN.mcap|SCENARIO --out FILE``: a GIF or MP4 of the structure moving
   (:mod:`flex_deploy_sim.studies.animate`).
@@ -40,6 +41,7 @@ from flex_deploy_sim.studies import modes_command
 from flex_deploy_sim.studies import part1
 from flex_deploy_sim.studies import part2
 from flex_deploy_sim.studies import plot
+from flex_deploy_sim.studies import springs
 from flex_deploy_sim.studies import sweep
 from flex_deploy_sim.studies import warm_up
 from flex_deploy_sim.studies import wings
@@ -235,6 +237,7 @@ def build_parser():
     hold.add_parser(studies)
     part2.add_parser(studies)
     wings.add_parser(studies)
+    springs.add_parser(studies)
     return parser
 
 
