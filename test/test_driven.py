@@ -388,3 +388,62 @@ def test_prescribed_and_driven_hinges_mix_in_a_tree():
         assert hs.torque[1] == pytest.approx(law, rel=1e-12)
         assert hinge_torques(sim.model, sim.state)[1] == pytest.approx(law, rel=1e-6)
     assert hs.angle[1] > 0.1 and abs(sim.observe().hub_angle) > 1e-4
+
+
+def test_a_speed_limited_motor_approaches_its_no_load_speed():
+    """Held hub, rigid bar, motor tau on its torque-speed line: the rate's closed form.
+
+    ``I theta_ddot = tau (1 - theta_dot / w)`` from rest: ``theta_dot = w (1 - exp(-t /
+    T))``, ``T = I w / tau`` (trapezoidal rule, dt = T / 200: its error is O((dt / T)^2),
+    below 1e-5 here).
+    """
+    tau, w = 20.0, 0.05
+    T = I_BAR * w / tau
+    dt = T / 200.0
+    sim = Simulation(_scenario({'type': 'motor', 'motor': {'scale': tau, 'speed_limit': w}},
+                               dt=dt, duration=3 * T, scheme='trapezoidal'))
+    for _ in range(600):
+        sim.advance()
+        want = w * (1.0 - math.exp(-sim.t / T))
+        assert sim.state.hinges.rate[0] == pytest.approx(want, rel=1e-5, abs=1e-9)
+    assert sim.state.hinges.rate[0] < w
+
+
+def test_regularised_friction_creeps_at_its_closed_form_rate():
+    """A motor at half the friction torque: the hinge creeps at ``w_f artanh(1/2)``.
+
+    The regularised Coulomb law ``-T_f tanh(theta_dot / w_f)`` balances a constant torque
+    ``T_f / 2`` at that rate; the held-hub rigid bar reaches it within 1e-6 relative.
+    """
+    T_f, w_f = 10.0, 1e-3
+    drive = {'type': 'motor', 'motor': {'scale': 0.5 * T_f},
+             'friction': {'torque': T_f, 'rate': w_f}}
+    sim = Simulation(_scenario(drive, dt=0.05, duration=20.0, scheme='trapezoidal'))
+    for _ in range(400):
+        sim.advance()
+    assert sim.state.hinges.rate[0] == pytest.approx(w_f * math.atanh(0.5), rel=1e-6)
+
+
+def test_a_damped_stop_holds_the_spring_at_the_static_balance():
+    """A spring pushing past the upper limit: the stop holds it at the static balance.
+
+    Spring ``-k (theta - theta_f)`` with theta_f beyond the limit, stop ``-k_s (theta -
+    theta_max)``: at rest ``theta = (k theta_f + k_s theta_max) / (k + k_s)``. The contact
+    never pulls: its torque is <= 0 throughout; a damper settles the bounce.
+    """
+    k, theta_f, high, k_s = 50.0, 2.0, 1.0, 5000.0
+    drive = {'type': 'spring', 'stiffness': k, 'free_angle': theta_f, 'damping': 200.0,
+             'stops': {'stiffness': k_s, 'damping': 400.0}}
+    sim = Simulation(_scenario(drive, dt=0.05, duration=80.0, limits=[-1.0, high]))
+    drv = sim.model.hinges[0].drive
+    touched = False
+    for _ in range(1600):
+        sim.advance()
+        hs = sim.state.hinges
+        contact = drv.torque(sim.t, hs.angle[0], hs.rate[0]) \
+            - (-k * (hs.angle[0] - theta_f) - 200.0 * hs.rate[0])
+        assert contact <= 1e-12
+        touched = touched or hs.angle[0] > high
+    assert touched
+    want = (k * theta_f + k_s * high) / (k + k_s)
+    assert sim.state.hinges.angle[0] == pytest.approx(want, abs=1e-7)
