@@ -5,11 +5,11 @@
 The bundled ``spring_latch`` (the Case 1 arm, its elbow hinge driven by a spring and a
 damper) against the same scenario with the elbow hinge prescribed (the cycloidal schedule
 of ``case1_2bar_L1_iratio1``), same mesh, scheme (generalized-alpha, rho_inf 0.5), step
-and tolerance; both on the Python solver path (the one that takes driven hinges), and the
-prescribed one also on the compiled path (``--compiled``; its first start compiles). Each
-measurement is ``--steps`` steps from the initial state after ``Simulation.reset``; the two
-blocks alternate within each of ``--repeat`` rounds; reported are the medians of the wall
-time per step and the Newton iterations per step, and the ratio driven / prescribed.
+and tolerance, each on the compiled path (the default; its first start compiles) and on
+the Python one. Each measurement is ``--steps`` steps from the initial state after
+``Simulation.reset``; the four blocks alternate within each of ``--repeat`` rounds (the
+order reversed every other round); reported are the medians of the wall time per step and
+the Newton iterations per step, and the ratios driven / prescribed on each path.
 """
 
 import argparse
@@ -19,6 +19,7 @@ import time
 
 from flex_deploy_sim.scenario.loader import load_scenario, scenario_from_dict
 from flex_deploy_sim.simulation import Simulation
+from flex_deploy_sim.solver.driven import DrivenStepper
 from flex_deploy_sim.solver.integrators import Stepper
 
 
@@ -49,18 +50,19 @@ def main(argv=None):
     p.add_argument('--steps', type=int, default=100)
     p.add_argument('--repeat', type=int, default=5)
     p.add_argument('--model', default='elastic', choices=('elastic', 'rigid'))
-    p.add_argument('--compiled', action='store_true',
-                   help='also time the prescribed scenario on the compiled path')
     args = p.parse_args(argv)
-    driven = Simulation('spring_latch', overrides=[f'model={args.model}'])
-    prescribed = Simulation(_prescribed(args.model))
-    prescribed.stepper = Stepper(prescribed.model, prescribed.scenario.solver, compiled=False)
-    prescribed.reset()
-    order = [('driven', driven), ('prescribed', prescribed)]
-    if args.compiled:
-        fast = Simulation(_prescribed(args.model))
-        order.append(('compiled', fast))
+    order = []
+    for compiled in (True, False):
+        path = 'compiled' if compiled else 'Python'
+        driven = Simulation('spring_latch', overrides=[f'model={args.model}'])
+        driven.stepper = DrivenStepper(driven.model, driven.scenario.solver,
+                                       compiled=compiled)
+        prescribed = Simulation(_prescribed(args.model))
+        prescribed.stepper = Stepper(prescribed.model, prescribed.scenario.solver,
+                                     compiled=compiled)
+        order += [(f'driven, {path}', driven), (f'prescribed, {path}', prescribed)]
     for _, sim in order:
+        sim.reset()
         _block(sim, 2)
     runs = {name: [] for name, _ in order}
     for r in range(args.repeat):
@@ -68,15 +70,14 @@ def main(argv=None):
             runs[name].append(_block(sim, args.steps))
     wall = {k: statistics.median(v[0] for v in runs[k]) for k in runs}
     its = {k: runs[k][0][1] for k in runs}
-    print(f'{args.model}, {args.steps} steps x {args.repeat} rounds (Python path)')
+    print(f'{args.model}, {args.steps} steps x {args.repeat} rounds')
     for k in runs:
-        print(f'  {k:10s} {wall[k] * 1e3:8.3f} ms/step  {its[k]:.2f} Newton iterations/step  '
+        print(f'  {k:22s} {wall[k] * 1e3:8.3f} ms/step  {its[k]:.2f} Newton iterations/step  '
               f'{wall[k] / its[k] * 1e3:8.3f} ms/iteration')
-    print(f'  ratio driven / prescribed: {wall["driven"] / wall["prescribed"]:.3f} per step, '
-          f'{(wall["driven"] / its["driven"]) / (wall["prescribed"] / its["prescribed"]):.3f} '
-          f'per iteration')
-    if 'compiled' in runs:
-        print(f'  prescribed, Python / compiled: {wall["prescribed"] / wall["compiled"]:.1f}')
+    for path in ('compiled', 'Python'):
+        d, q = f'driven, {path}', f'prescribed, {path}'
+        print(f'  {path}: driven / prescribed {wall[d] / wall[q]:.3f} per step, '
+              f'{(wall[d] / its[d]) / (wall[q] / its[q]):.3f} per iteration')
 
 
 if __name__ == '__main__':

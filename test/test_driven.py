@@ -16,7 +16,8 @@ from flex_deploy_sim.fem.observables import energies, momenta
 from flex_deploy_sim.fem.rotations import cross
 from flex_deploy_sim.scenario.loader import scenario_from_dict
 from flex_deploy_sim.simulation import Simulation
-from flex_deploy_sim.solver.driven import drive_energy
+from flex_deploy_sim.solver.compiled import step_kernels
+from flex_deploy_sim.solver.driven import drive_energy, DrivenStepper
 from flex_deploy_sim.solver.integrators import Stepper
 
 M_BAR = 20.0
@@ -447,3 +448,49 @@ def test_a_damped_stop_holds_the_spring_at_the_static_balance():
     assert touched
     want = (k * theta_f + k_s * high) / (k + k_s)
     assert sim.state.hinges.angle[0] == pytest.approx(want, abs=1e-7)
+
+
+COMPILED_CASES = [
+    ('spring_latch', ['duration=70', 'solver.dt=0.2', 'bars[0].elements=2',
+                      'bars[1].elements=2']),
+    ('spring_latch', ['model=rigid', 'duration=80']),
+    ('spring_latch', ['solver.scheme=midpoint', 'duration=20']),
+    ('spring_latch', ['solver.scheme=trapezoidal', 'duration=20']),
+    ('spring_stall', ['duration=30']),
+    ('motor_arm', ['model=rigid', 'duration=100', 'solver.dt=0.2']),
+    ('wings_springs', ['duration=70', 'solver.dt=0.5']
+     + [f'bars[{k}].elements=1' for k in range(4)]),
+]
+
+
+@pytest.mark.skipif(step_kernels is None, reason='numba is not in use (the compiled step)')
+@pytest.mark.parametrize('name,overrides', COMPILED_CASES)
+def test_the_compiled_step_equals_the_python_step(name, overrides):
+    """Driven hinges on both solver paths: the same states to 1e-9, iterations within 5 %.
+
+    Elastic and rigid, all three schemes, friction and a stall, a speed-limited motor, two
+    latches in a tree; the runs that reach their latches latch on both paths at the same
+    instant. (The iteration counts differ where a step converges at the round-off floor on
+    one path and one iteration later on the other: 1727 against 1770 over the rigid run.)
+    """
+    runs = []
+    for compiled in (False, True):
+        sim = Simulation(name, overrides)
+        sim.stepper = DrivenStepper(sim.model, sim.scenario.solver, compiled=compiled)
+        assert sim.stepper.compiled == compiled
+        sim.reset()
+        its = []
+        while not sim.finished:
+            sim.advance()
+            its.append(sim.last_report.iterations)
+        runs.append((sim.state, its))
+    (a, ia), (b, ib) = runs
+    assert sum(ia) == pytest.approx(sum(ib), rel=0.05)
+    scale = np.abs(a.x).max()
+    assert np.abs(a.x - b.x).max() <= 1e-9 * scale
+    assert np.abs(a.hinges.angle - b.hinges.angle).max() <= 1e-9
+    assert np.abs(a.hinges.rate - b.hinges.rate).max() <= 1e-9
+    assert a.hinges.latched == b.hinges.latched
+    for ea, eb in zip(a.hinges.events, b.hinges.events):
+        assert ea.t == pytest.approx(eb.t, abs=1e-9)
+        assert ea.rate == pytest.approx(eb.rate, abs=1e-9)

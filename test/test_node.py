@@ -398,8 +398,8 @@ def test_bad_commands_rejected_counted_and_change_nothing(ros):
     """Each kind of bad command is rejected and counted; the motion is that of a clean run."""
     clean, clean_rejected, _ = _paused_command_run(ros, bad=False)
     dirty, rejected, diag = _paused_command_run(ros, bad=True)
-    assert clean_rejected == {'targets': 0, 'array': 0, 'trajectory': 0, 'wrench': 0}
-    assert rejected == {'targets': 4, 'array': 1, 'trajectory': 1, 'wrench': 0}
+    assert clean_rejected == {'targets': 0, 'array': 0, 'trajectory': 0, 'wrench': 0, 'effort': 0}
+    assert rejected == {'targets': 4, 'array': 1, 'trajectory': 1, 'wrench': 0, 'effort': 0}
     values = {kv.key: kv.value for kv in diag.status[0].values}
     assert values['rejected commands (targets)'] == '4'
     assert values['rejected commands (array)'] == '1'
@@ -657,7 +657,7 @@ def test_resimulation_reproduces_recorded_hub_angles(ros, tmp_path):
     second = tmp_path / 'resim.mcap'
     node, live = _resimulate(ros, node, first, second, 20.0)
     assert node.replayed == 4 and node.accepted == {
-        'targets': 1, 'trajectory': 1, 'array': 1, 'wrench': 0}
+        'targets': 1, 'trajectory': 1, 'array': 1, 'wrench': 0, 'effort': 0}
     assert len(live) == 41
     # The re-simulation recorded the replayed commands again, at the same times.
     commands = [outputs.topic_names()[k] for k in outputs.COMMAND_TOPICS]
@@ -684,7 +684,7 @@ def test_resimulation_repeats_a_reset(ros, tmp_path):
     second = tmp_path / 'resim_reset.mcap'
     node, _ = _resimulate(ros, node, first, second, 14.0)
     assert node.replayed == 3 and node.accepted == {
-        'targets': 1, 'trajectory': 0, 'array': 1, 'wrench': 0}
+        'targets': 1, 'trajectory': 0, 'array': 1, 'wrench': 0, 'effort': 0}
     events = outputs.topic_names()['events']
     recorded = [[(t, bytes(d)) for _, _, t, d, _ in read_messages(path, topics=[events])]
                 for path in (first, second)]

@@ -75,6 +75,14 @@ class Drive:
         """Whether the drive has a motor (a time function, or commands from the node)."""
         return self.kind == 'motor'
 
+    def commanded_torque(self, t, command=None):
+        """Return the motor's torque [N m] before its limits: the command, else the profile."""
+        if command is not None:
+            return float(command)
+        if self.motor_function is not None:
+            return self.motor_scale * self.motor_function.evaluate(t)[0]
+        return self.motor_scale
+
     def motor_torque(self, t, rate, command=None):
         """Return the motor's torque [N m] at ``t`` [s] turning at ``rate`` [rad/s].
 
@@ -82,12 +90,7 @@ class Drive:
         """
         if not self.has_motor:
             return 0.0
-        if command is not None:
-            tau = float(command)
-        elif self.motor_function is not None:
-            tau = self.motor_scale * self.motor_function.evaluate(t)[0]
-        else:
-            tau = self.motor_scale
+        tau = self.commanded_torque(t, command)
         tau = min(max(tau, -self.motor_limit), self.motor_limit)
         if math.isfinite(self.speed_limit) and tau * rate > 0.0:
             tau *= max(0.0, 1.0 - abs(rate) / self.speed_limit)

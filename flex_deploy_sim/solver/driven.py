@@ -29,8 +29,11 @@ accelerations are made consistent again and the hinge is prescribed at that angl
 then on. Why exact and not a stiff latch spring: a stiff spring makes the step resolve its
 contact frequency, and its energy loss and latch-up load depend on an arbitrary stiffness.
 
-This path runs in Python only (``Stepper(compiled=False)``); the compiled step does not
-take free hinges (``Stepper`` says so).
+Both solver paths take free hinges: the Python one here, and the compiled step
+(``compiled.step_kernels.newton_step`` with its ``driven`` argument: the free angles in the
+border of its bordered-band tangent, the same rows and columns), as with prescribed hinges
+the default when numba is installed; test_driven.py holds them equal. The latch and the
+consistent accelerations are computed here for both.
 """
 
 from dataclasses import dataclass, replace
@@ -143,10 +146,7 @@ class DrivenStepper(Stepper):
     differenced_columns = False
 
     def __init__(self, model, settings, compiled=None):
-        if compiled:
-            raise ValueError('the compiled step does not take driven hinges; '
-                             'use compiled=None or False')
-        super().__init__(model, settings, compiled=False)
+        super().__init__(model, settings, compiled=compiled)
         self._base_inc = self.inc_weights
         self.nodes = [_hinge_nodes(model, h) for h in model.hinges]
         idx = -np.ones(6 * model.n_nodes, dtype=int)
@@ -390,13 +390,64 @@ class DrivenStepper(Stepper):
             self._free = free
         self.inc_weights = np.concatenate([self._base_inc, np.full(len(free), self.L)])
         self._inputs = inputs
-        return super()._try(s0, dt, inputs)
+        if not self.compiled:
+            return super()._try(s0, dt, inputs)
+        th, th_d, th_dd, _ = self._motion(s0, s0.hinges.angle[list(free)], dt, inputs,
+                                          s0.t + dt)
+        driven = self._driven_data(s0, dt, inputs, th, th_d, th_dd) if free else None
+        fixed = self._fixed_inputs(inputs, th, th_d, th_dd)
+        s, res = self.compiled_path.try_step(s0, dt, fixed, driven)
+        if s is None:
+            return None, res
+        return self._with_hinges(s0, dt, s, self._hinge_outputs(driven, th, th_d, th_dd)), res
+
+    def _driven_data(self, s0, dt, inputs, th, th_d, th_dd):
+        """Return the compiled step's ``driven`` tuple (``step_kernels``, ``_drive_parts``)."""
+        model = self.model
+        hs = s0.hinges
+        free = self._free
+        n_h = len(free)
+        in_hinge = np.zeros((model.n_nodes, n_h), dtype=bool)
+        prm = np.zeros((n_h, 14))
+        t = s0.t + dt if self.end_point else s0.t + 0.5 * dt
+        efforts = getattr(inputs, 'hinge_efforts', ()) or ()
+        for j, k in enumerate(free):
+            in_hinge[self.nodes[k], j] = True
+            drv = model.hinges[k].drive
+            cmd = efforts[k] if k < len(efforts) else None
+            prm[j] = (drv.stiffness, drv.free_angle, drv.damping, drv.friction_torque,
+                      drv.friction_rate, drv.commanded_torque(t, cmd), drv.motor_limit,
+                      drv.speed_limit,
+                      float(drv.has_motor), float(drv.stops), drv.stop_stiffness,
+                      drv.stop_damping, drv.limits[0], drv.limits[1])
+        c = np.ascontiguousarray
+        return (np.array(free, dtype=np.int64),
+                c(np.array([hs.angle, hs.rate, hs.accel, hs.pseudo], dtype=float)),
+                in_hinge, prm, c(np.array([th, th_d, th_dd], dtype=float)),
+                np.zeros((7, n_h)))
+
+    @staticmethod
+    def _hinge_outputs(driven, th, th_d, th_dd):
+        """Return the evaluation data of the hinges (``_new_state``) from a compiled step."""
+        th, th_d, th_dd = th.copy(), th_d.copy(), th_dd.copy()
+        ab = th_dd.copy()
+        if driven is None:
+            return dict(th=th, th_d=th_d, th_dd=th_dd, th_ab=ab, tau=np.zeros((3, 0)))
+        out = driven[5]
+        for j, k in enumerate(driven[0]):
+            th[k], th_d[k], th_dd[k], ab[k] = out[0, j], out[1, j], out[2, j], out[3, j]
+        return dict(th=th, th_d=th_d, th_dd=th_dd, th_ab=ab, tau=out[4:7].copy())
 
     def _new_state(self, s0, dt, d):
-        s = super()._new_state(s0, dt, d)
+        return self._with_hinges(s0, dt, super()._new_state(s0, dt, d), d)
+
+    def _with_hinges(self, s0, dt, s, d):
+        """Return the step's end state ``s`` with the hinges' state (``d``: their motion)."""
         hs = s0.hinges
         n = len(self.model.hinges)
-        torque = hinge_torques(self.model, s)
+        # The reaction's torque of the prescribed and latched hinges (the free ones' is
+        # their drive's).
+        torque = (hinge_torques(self.model, s) if len(self._free) < n else np.zeros(n))
         dissipated = hs.dissipated.copy()
         motor = hs.motor_work.copy()
         tau = d['tau']

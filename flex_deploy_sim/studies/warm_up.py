@@ -39,6 +39,7 @@ WORKLOADS = (
      ('reduced.method=floating', 'reduced.n_modes=3'), False),
     ('projected reduced model', 'part1_hub_beam', ('reduced.method=projected',), False),
     ('several arms on the hub (the bordered-band step)', 'wings_late', (), True),
+    ('driven hinges (their angles in the border)', 'spring_latch', (), False),
 )
 STEPS = 2
 

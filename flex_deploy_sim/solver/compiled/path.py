@@ -170,16 +170,35 @@ class CompiledPath:
                      np.zeros((2, n_el, 3, 3)))
         # A tree's border (None for a chain): written by every factorisation, kept with it.
         self.border = None if n == na else (np.zeros((n, n - na)), np.zeros((n - na, na)))
+        # With free hinges (their angles in the border), per count of them.
+        self._driven_cache = {}
+        self._driven_n = 0
         # The kept factor's validity: the step it was built for [s] (None: no kept factor)
         # and the converged steps since.
         self._factor_dt = None
         self._factor_age = 0
 
-    def try_step(self, s0, dt, inputs):
+    def _driven_arrays(self, n_h):
+        """Return the kept factor and border sized for ``n_h`` free hinges (cached)."""
+        if n_h == 0:
+            return self.kept, self.border
+        cached = self._driven_cache.get(n_h)
+        if cached is None:
+            n, kl, na = self.stepper.model.n_free + n_h, self.mc.kl, self.mc.n_band
+            n_el = self.mc.elements.shape[0]
+            kept = (np.zeros((na, 3 * kl + 1)), np.zeros((na, kl)),
+                    np.zeros((2, n), dtype=np.int64), np.zeros((n_el, 18, 18)),
+                    np.zeros((2, n_el, 3, 3)))
+            border = (np.zeros((n, n - na)), np.zeros((n - na, na)))
+            cached = self._driven_cache[n_h] = (kept, border)
+        return cached
+
+    def try_step(self, s0, dt, inputs, driven=None):
         """Return ``(State | None, NewtonResult)`` of one Newton solve from ``s0`` over ``dt``.
 
         As ``Stepper._try`` on the Python path (``step_kernels.newton_step``); the result's
-        ``z`` and ``evaluation`` are None, its increment history empty.
+        ``z`` and ``evaluation`` are None, its increment history empty. ``driven``: the free
+        hinges' data (``step_kernels``, above ``_drive_parts``), or None.
         """
         stepper = self.stepper
         model = stepper.model
@@ -216,9 +235,14 @@ class CompiledPath:
         reuse = stepper.settings.tangent_reuse
         use_kept = bool(reuse and self._factor_dt == dt and self._factor_age <= reuse)
         hist = self._hist
+        n_h = 0 if driven is None else driven[0].shape[0]
+        kept, border = self._driven_arrays(n_h)
+        if self._driven_n != n_h:
+            self._factor_dt = None              # the kept factor has another size
+        self._driven_n = n_h
         code, its, n_fresh, turn, nodes, R1, G1, K1 = step_kernels.newton_step(
-            self._mc_fields, state0, step, self.kept, use_kept, hist, self._differenced,
-            self.border)
+            self._mc_fields, state0, step, kept, use_kept and self._factor_dt is not None,
+            hist, self._differenced, border, driven if n_h else None)
         stepper.n_factorisations += n_fresh
         if reuse and n_fresh:
             # The compiled step keeps its factor in self.kept (band, multipliers, pivots).

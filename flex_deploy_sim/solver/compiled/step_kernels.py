@@ -822,8 +822,48 @@ def _rotate_kept(el, R0, R1, trap, kept_Ke, kept_R, Ke):
                                                  + T[i, 2] * Qc[j, 2])
 
 
+@_internal_only
+def _rotation_block(trap, J, W1, m_in, R1, c_M, c_V, dt, p, B):
+    """Write node p's rotational inertia block of the tangent into ``B[3:, 3:]`` (zeroed).
+
+    End-point schemes: ``-skew(m_in) + R (c_M J + c_V (skew(W) J - skew(J W))) R^T``;
+    midpoint: ``-skew(R J W) / dt + c_M R J R^T`` (``Stepper._rotation_blocks``).
+    """
+    S = np.empty((3, 3))
+    T1 = np.empty((3, 3))
+    T2 = np.empty((3, 3))
+    h3 = np.empty(3)
+    w3 = np.empty(3)
+    B[:, :] = 0.0
+    if trap:
+        _matvec(J[p], W1[p], h3)
+        _skew(W1[p], S)
+        _matmul(S, J[p], T1)
+        _skew(h3, S)
+        for i in range(3):
+            for j in range(3):
+                T1[i, j] = c_M * J[p, i, j] + c_V * (T1[i, j] - S[i, j])
+        _skew(m_in[p], S)
+        for i in range(3):
+            for j in range(3):
+                B[3 + i, 3 + j] = -S[i, j]
+    else:
+        _matvec(J[p], W1[p], w3)
+        _matvec(R1[p], w3, h3)
+        _skew(h3, S)
+        for i in range(3):
+            for j in range(3):
+                B[3 + i, 3 + j] = -S[i, j] / dt
+                T1[i, j] = c_M * J[p, i, j]
+    _matmul(R1[p], T1, T2)
+    for i in range(3):
+        for j in range(3):
+            B[3 + i, 3 + j] += (T2[i, 0] * R1[p, j, 0] + T2[i, 1] * R1[p, j, 1]
+                                + T2[i, 2] * R1[p, j, 2])
+
+
 @_inline
-def _assemble(mc, s0, step, wk, buf, factor, turned, differenced, border):
+def _assemble(mc, s0, step, wk, buf, factor, turned, differenced, border, driven, hw):
     """Assemble and factorise the row-weighted reduced tangent at ``wk``; False if singular.
 
     ``buf`` = ``(Ke, xe0, Re0, xe1, Re1)``: work arrays; ``factor`` = ``(ab, mult, piv,
@@ -947,37 +987,8 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced, border):
     S = np.empty((3, 3))
     T1 = np.empty((3, 3))
     T2 = np.empty((3, 3))
-    h3 = np.empty(3)
-    w3 = np.empty(3)
     for p in range(P):
-        B[:, :] = 0.0
-        if trap:
-            # -skew(m_in) + R (c_M J + c_V (skew(W) J - skew(J W))) R^T
-            _matvec(J[p], W1[p], h3)
-            _skew(W1[p], S)
-            _matmul(S, J[p], T1)
-            _skew(h3, S)
-            for i in range(3):
-                for j in range(3):
-                    T1[i, j] = c_M * J[p, i, j] + c_V * (T1[i, j] - S[i, j])
-            _skew(m_in[p], S)
-            for i in range(3):
-                for j in range(3):
-                    B[3 + i, 3 + j] = -S[i, j]
-        else:
-            # -skew(R J W) / dt + c_M R J R^T
-            _matvec(J[p], W1[p], w3)
-            _matvec(R1[p], w3, h3)
-            _skew(h3, S)
-            for i in range(3):
-                for j in range(3):
-                    B[3 + i, 3 + j] = -S[i, j] / dt
-                    T1[i, j] = c_M * J[p, i, j]
-        _matmul(R1[p], T1, T2)
-        for i in range(3):
-            for j in range(3):
-                B[3 + i, 3 + j] += (T2[i, 0] * R1[p, j, 0] + T2[i, 1] * R1[p, j, 1]
-                                    + T2[i, 2] * R1[p, j, 2])
+        _rotation_block(trap, J, W1, m_in, R1, c_M, c_V, dt, p, B)
         if p == 0 and mc.hub_mass > 0.0:
             for i in range(3):
                 B[i, i] += c_M * mc.hub_mass
@@ -998,6 +1009,9 @@ def _assemble(mc, s0, step, wk, buf, factor, turned, differenced, border):
             for j in range(3):
                 B[3 + i, 3 + j] = c_arm * T2[i, j]
         _add_block(maps, arm, m, m, B, ab, kl, C, border)
+    if driven is not None:
+        _hinge_border(mc, s0, step, wk, Ke, driven, hw, border[0], border[1],
+                      (c_M, c_V, c_arm), G)
     if border is None:
         ok = band_factor(ab, ab.shape[0], kl, mult, piv)
     else:
@@ -1288,8 +1302,355 @@ def _result(code, its, n_fresh, wk, R0, deploy_axis):
     return code, its, n_fresh, _turn(deploy_axis, R0, wk[3]), out, wk[3], wk[13], wk[14]
 
 
+# -- driven hinges (solver.driven) -------------------------------------------------------------
+# ``driven`` = (free, hs0, in_hinge, prm, th_fixed, out): the free hinges' indices (n_h,);
+# every hinge's (angle, rate, accel, pseudo-accel) at the start (4, n_hinges); per node and
+# free hinge, whether the node turns with it (P, n_h); the drives' parameters (n_h, 14:
+# stiffness, free angle, damping, friction torque and rate, the motor's commanded torque,
+# its limit and no-load speed, has a motor, has stops, their stiffness and damping, the
+# limits); the other hinges' (angle, rate, accel) at the step's end (3, n_hinges); and
+# ``out`` (7, n_h), which receives the free hinges' angle, rate, accel, pseudo-accel and
+# drive torque (whole, dissipative, motor) of the accepted iterate.
+# ``hw`` = (zth, th, th_d, th_dd, ab, tau): one work set's hinge iterate (n_h,), every
+# hinge's motion (n_hinges,) and the free hinges' torques (3, n_h).
+@_internal_only
+def _drive_parts(prm, j, ang, rate, out):
+    """Write drive j's torque, its dissipative and its motor part into ``out`` (3,).
+
+    ``scenario.drives.Drive.torque`` with the motor's torque ``prm[j, 5]`` given.
+    """
+    push = 0.0
+    if prm[j, 9] != 0.0:
+        if ang > prm[j, 13]:
+            push = -prm[j, 10] * (ang - prm[j, 13])
+        elif ang < prm[j, 12]:
+            push = -prm[j, 10] * (ang - prm[j, 12])
+    cons = -prm[j, 0] * (ang - prm[j, 1]) + push
+    dis = -prm[j, 2] * rate
+    if prm[j, 3] > 0.0:
+        dis -= prm[j, 3] * math.tanh(rate / prm[j, 4])
+    if push < 0.0:
+        dis += min(0.0, push - prm[j, 11] * rate) - push
+    elif push > 0.0:
+        dis += max(0.0, push - prm[j, 11] * rate) - push
+    mot = 0.0
+    if prm[j, 8] != 0.0:
+        lim = prm[j, 6]
+        mot = min(max(prm[j, 5], -lim), lim)
+        wmax = prm[j, 7]
+        if math.isfinite(wmax) and mot * rate > 0.0:
+            mot *= max(0.0, 1.0 - abs(rate) / wmax)
+    out[0] = cons + dis + mot
+    out[1] = dis
+    out[2] = mot
+
+
+@_internal_only
+def _drive_slope(prm, j, ang, rate, dang, drate):
+    """Return ``d tau / d theta_1`` of drive j (``DrivenStepper._drive_slope``)."""
+    t3 = np.empty(3)
+    h = 1e-7 * max(1.0, abs(ang))
+    g = 1e-7 * max(1.0, abs(rate))
+    _drive_parts(prm, j, ang + h, rate, t3)
+    tp = t3[0]
+    _drive_parts(prm, j, ang - h, rate, t3)
+    t_a = (tp - t3[0]) / (2 * h)
+    _drive_parts(prm, j, ang, rate + g, t3)
+    tp = t3[0]
+    _drive_parts(prm, j, ang, rate - g, t3)
+    t_r = (tp - t3[0]) / (2 * g)
+    return t_a * dang + t_r * drate
+
+
+@_internal_only
+def _hinge_motion(scheme, newmark, dt, driven, hw):
+    """Write every hinge's motion at the step's end from the free hinges' iterate."""
+    free, hs0, th_fixed = driven[0], driven[1], driven[4]
+    zth, th, th_d, th_dd, ab = hw[0], hw[1], hw[2], hw[3], hw[4]
+    for k in range(th.shape[0]):
+        th[k] = th_fixed[0, k]
+        th_d[k] = th_fixed[1, k]
+        th_dd[k] = th_fixed[2, k]
+        ab[k] = th_fixed[2, k]
+    for j in range(free.shape[0]):
+        k = free[j]
+        dq = zth[j] - hs0[0, k]
+        if scheme != 1:
+            ab[k], th_d[k], th_dd[k] = _newmark(dq, hs0[1, k], hs0[3, k], hs0[2, k], dt,
+                                                newmark)
+        else:
+            th_d[k] = 2.0 / dt * dq - hs0[1, k]
+            th_dd[k] = (th_d[k] - hs0[1, k]) / dt
+            ab[k] = th_dd[k]
+        th[k] = zth[j]
+
+
+@_internal_only
+def _hinge_axis(mc, s0, wk, k, end, a):
+    """Write free hinge k's axis in N into ``a``: at the end (``end``) or where it holds."""
+    p = mc.hinge_root[k]
+    R = np.empty((3, 3))
+    if end or mc.scheme != 1:
+        _copy2(wk[3][p], R)
+    else:
+        rel = np.empty((3, 3))
+        th = np.empty(3)
+        E = np.empty((3, 3))
+        _midpoint_rotation(s0[1][p], wk[3][p], R, rel, th, E)
+    _matvec(R, mc.hinge_axis[k], a)
+
+
+@_internal_only
+def _evaluate_driven(mc, s0, step_in, wk, tmp, driven, hw):
+    """``_evaluate`` with the free hinges' iterate in ``hw``; add their residual rows.
+
+    As ``DrivenStepper._evaluate``: the slave maps of the iterate's hinge motion, then
+    ``Q_k - tau_k`` (over L) per free hinge, appended after the masters' rows; the norm and
+    the force scale take them in.
+    """
+    dt = step_in[0]
+    _hinge_motion(mc.scheme, mc.newmark, dt, driven, hw)
+    d_map, dd_map, ddd_map, Q_map, WQ, AQ = slave_maps(mc, hw[1], hw[2], hw[3])
+    step = (dt, step_in[1], d_map, dd_map, ddd_map, Q_map, WQ, AQ, step_in[8], step_in[9],
+            step_in[10], step_in[11], step_in[12])
+    _evaluate(mc, s0, step, wk, tmp)
+    free, hs0, in_hinge, prm = driven[0], driven[1], driven[2], driven[3]
+    th, th_d, tau = hw[1], hw[2], hw[5]
+    r_x, r_m, x_arm, r, norms = wk[9], wk[10], wk[12], wk[15], wk[16]
+    n = mc.res_weights.shape[0]
+    a = np.empty(3)
+    acc = np.empty(3)
+    d3 = np.empty(3)
+    c3 = np.empty(3)
+    t3 = np.empty(3)
+    ss = 0.0
+    qmax = 0.0
+    tmax = 0.0
+    for j in range(free.shape[0]):
+        k = free[j]
+        p = mc.hinge_root[k]
+        _hinge_axis(mc, s0, wk, k, False, a)
+        acc[:] = 0.0
+        for q in range(in_hinge.shape[0]):
+            if in_hinge[q, j]:
+                for c in range(3):
+                    d3[c] = x_arm[q, c] - x_arm[p, c]
+                _cross(d3, r_x[q], c3)
+                for c in range(3):
+                    acc[c] += r_m[q, c] + c3[c]
+        Q = a[0] * acc[0] + a[1] * acc[1] + a[2] * acc[2]
+        if mc.scheme != 1:
+            ang, rate = th[k], th_d[k]
+        else:
+            ang = 0.5 * (hs0[0, k] + th[k])
+            rate = (th[k] - hs0[0, k]) / dt
+        _drive_parts(prm, j, ang, rate, t3)
+        for c in range(3):
+            tau[c, j] = t3[c]
+        r[n + j] = (Q - t3[0]) / mc.L
+        ss += r[n + j] ** 2
+        qmax = max(qmax, abs(Q))
+        tmax = max(tmax, abs(t3[0]))
+    norms[0] = math.sqrt(norms[0] ** 2 + ss)
+    norms[1] = max(norms[1], qmax / mc.L, tmax / mc.L)
+
+
+@_internal_only
+def _hinge_vectors(mc, s0, wk, driven, end, Jv):
+    """Write every node's motion per unit free-hinge angle into ``Jv`` (n_h, P, 6).
+
+    ``[a x (x_q - x_root); a]`` for the nodes that turn with the hinge (``end``: the end
+    geometry; else where the equations hold, the midpoint positions for the midpoint
+    scheme), zero elsewhere.
+    """
+    free, in_hinge = driven[0], driven[2]
+    x = wk[2] if end else wk[12]
+    a = np.empty(3)
+    d3 = np.empty(3)
+    c3 = np.empty(3)
+    Jv[:, :, :] = 0.0
+    for j in range(free.shape[0]):
+        k = free[j]
+        p = mc.hinge_root[k]
+        _hinge_axis(mc, s0, wk, k, end, a)
+        for q in range(in_hinge.shape[0]):
+            if in_hinge[q, j]:
+                for c in range(3):
+                    d3[c] = x[q, c] - x[p, c]
+                _cross(a, d3, c3)
+                for c in range(3):
+                    Jv[j, q, c] = c3[c]
+                    Jv[j, q, 3 + c] = a[c]
+
+
+@_internal_only
+def _onto_master(a, v):
+    """Map a slave node's 6-vector onto its master's dofs: ``v[3:] += a x v[:3]``.
+
+    ``a``: the node's lever arm (``T``'s rotation columns are ``-skew(a)`` on the
+    translation rows).
+    """
+    v0, v1, v2 = v[0], v[1], v[2]
+    v[3] += a[1] * v2 - a[2] * v1
+    v[4] += a[2] * v0 - a[0] * v2
+    v[5] += a[0] * v1 - a[1] * v0
+
+
+@_internal_only
+def _hinge_block(mc, arm, p, q, B, Jr, Jc, rows, cols, n):
+    """Add the physical block ``B`` at nodes (p, q) to the free hinges' rows and columns.
+
+    Rows (unweighted; ``_hinge_border`` weights them): ``J_p^T B T_q`` onto q's master;
+    columns (weighted as the residual): ``T_p^T B J_q`` onto p's master, and ``J_p^T B
+    J_q`` on the hinges' own rows (the end geometry on both sides, ``Jc``).
+    """
+    n_h = Jr.shape[0]
+    mp = mc.master[p]
+    mq = mc.master[q]
+    v = np.empty(6)
+    u = np.empty(6)
+    for j in range(n_h):
+        if Jr[j, p, 3] != 0.0 or Jr[j, p, 4] != 0.0 or Jr[j, p, 5] != 0.0:
+            for c in range(6):
+                acc = 0.0
+                for i in range(6):
+                    acc += Jr[j, p, i] * B[i, c]
+                v[c] = acc
+            if mq != q:
+                _onto_master(arm[q], v)
+            for c in range(6):
+                cj = mc.dof_index[mq, c]
+                if cj >= 0:
+                    rows[j, cj] += v[c]
+        if Jc[j, q, 3] != 0.0 or Jc[j, q, 4] != 0.0 or Jc[j, q, 5] != 0.0:
+            for i in range(6):
+                acc = 0.0
+                for c in range(6):
+                    acc += B[i, c] * Jc[j, q, c]
+                u[i] = acc
+            for jj in range(n_h):
+                if Jc[jj, p, 3] != 0.0 or Jc[jj, p, 4] != 0.0 or Jc[jj, p, 5] != 0.0:
+                    acc = 0.0
+                    for i in range(6):
+                        acc += Jc[jj, p, i] * u[i]
+                    cols[n + jj, j] += acc / mc.L
+            if mp != p:
+                _onto_master(arm[p], u)
+            for i in range(6):
+                ri = mc.dof_index[mp, i]
+                if ri >= 0:
+                    cols[ri, j] += mc.res_weights[ri] * u[i]
+
+
+@_internal_only
+def _hinge_border(mc, s0, step, wk, Ke, driven, hw, bcol, brow, coefficients, G):
+    """Add the free hinges' rows and columns of the tangent into the border.
+
+    ``coefficients`` = ``(c_M, c_V, c_arm)`` and ``G`` (the gravity gradient's stiffness,
+    3x3) as ``_assemble`` has them.
+
+    As ``DrivenStepper._tangent`` and ``_columns``: ``J^T K T``, ``T^T K J`` and ``J^T K
+    J`` over the element blocks (stiffness, mass, gravity gradient) and the nodes'
+    rotational inertia, the turn of the axis and the lever arms with the master, the
+    rigid model's lever arms turning with the hinge, and the drive's slope.
+    """
+    free, hs0, in_hinge, prm = driven[0], driven[1], driven[2], driven[3]
+    n_h = free.shape[0]
+    n = mc.res_weights.shape[0]
+    P = wk[2].shape[0]
+    dt = step[0]
+    trap = mc.scheme != 1
+    c_M, c_V, c_arm = coefficients
+    Jr = np.empty((n_h, P, 6))
+    Jc = np.empty((n_h, P, 6))
+    _hinge_vectors(mc, s0, wk, driven, False, Jr)
+    _hinge_vectors(mc, s0, wk, driven, True, Jc)
+    rows = np.zeros((n_h, n + n_h))
+    cols = np.zeros((n + n_h, n_h))
+    arm = wk[8]
+    el = mc.elements
+    B = np.empty((6, 6))
+    for e in range(el.shape[0]):
+        for a_ in range(3):
+            for b_ in range(3):
+                p = el[e, a_]
+                q = el[e, b_]
+                m = mc.M_e[e, a_, b_]
+                for i in range(6):
+                    for j in range(6):
+                        B[i, j] = Ke[e, 6 * a_ + i, 6 * b_ + j] if mc.elastic else 0.0
+                for i in range(3):
+                    B[i, i] += c_M * m
+                    for j in range(3):
+                        B[i, j] += G[i, j] * m
+                _hinge_block(mc, arm, p, q, B, Jr, Jc, rows, cols, n)
+    for p in range(P):
+        _rotation_block(trap, mc.J_nodes, wk[5], wk[11], wk[3], c_M, c_V, dt, p, B)
+        _hinge_block(mc, arm, p, p, B, Jr, Jc, rows, cols, n)
+    r_x, r_m = wk[9], wk[10]
+    a = np.empty(3)
+    g3 = np.empty(3)
+    c3 = np.empty(3)
+    d3 = np.empty(3)
+    for j in range(n_h):
+        k = free[j]
+        root = mc.hinge_root[k]
+        _hinge_axis(mc, s0, wk, k, False, a)
+        # The axis and the lever arms turn with the master of the hinge's nodes.
+        g3[:] = 0.0
+        for q in range(P):
+            if in_hinge[q, j]:
+                for c in range(3):
+                    d3[c] = Jr[j, q, c]
+                _cross(d3, r_x[q], c3)
+                for c in range(3):
+                    g3[c] += c3[c]
+                _cross(a, r_m[q], c3)
+                for c in range(3):
+                    g3[c] += c3[c]
+        mr = mc.master[root]
+        for c in range(3):
+            cj = mc.dof_index[mr, 3 + c]
+            if cj >= 0:
+                rows[j, cj] += c_arm * g3[c]
+        if mc.rigid:
+            g3[:] = 0.0
+            geo = 0.0
+            for q in range(P):
+                if in_hinge[q, j]:
+                    for c in range(3):
+                        d3[c] = Jc[j, q, c]
+                    _cross(d3, r_x[q], c3)
+                    for c in range(3):
+                        g3[c] += c3[c]
+                    for c in range(3):
+                        d3[c] = Jr[j, q, c]
+                    _cross(d3, r_x[q], c3)
+                    geo += a[0] * c3[0] + a[1] * c3[1] + a[2] * c3[2]
+            mq = mc.master[root]
+            for c in range(3):
+                ri = mc.dof_index[mq, 3 + c]
+                if ri >= 0:
+                    cols[ri, j] += c_arm * g3[c] / mc.L
+            cols[n + j, j] += c_arm * geo / mc.L
+        th, th_d = hw[1], hw[2]
+        if trap:
+            slope = _drive_slope(prm, j, th[k], th_d[k], 1.0, c_V)
+        else:
+            slope = _drive_slope(prm, j, 0.5 * (hs0[0, k] + th[k]),
+                                 (th[k] - hs0[0, k]) / dt, 0.5, 1.0 / dt)
+        cols[n + j, j] -= slope / mc.L
+    for j in range(n_h):
+        for c in range(n):
+            if rows[j, c] != 0.0:
+                _put_border(bcol, brow, n + j, c, rows[j, c] / mc.L)
+        for i in range(n + n_h):
+            if cols[i, j] != 0.0:
+                _put_border(bcol, brow, i, n + j, cols[i, j])
+
+
 @njit(cache=True)
-def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border):
+def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border, driven):
     """Run the Newton iteration of one step; return ``(code, its, n_fresh, turn, ...)``.
 
     ``mc_fields``: the fields of the ``CompiledModel`` as a plain tuple (numba types a plain
@@ -1315,6 +1676,11 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border):
     ``(bcol, brow)`` (``_bordered_factor``), kept with ``kept`` (an argument, as
     ``differenced``: the chain's step is compiled without the border's code).
 
+    ``driven``: None without free hinges, else their data (the tuple above
+    ``_drive_parts``): their angles are unknowns after the masters' (in the border, which
+    is then never None), their rows the virtual work along each hinge (``solver.driven``),
+    and ``driven[5]`` receives their motion and torques.
+
     ``kept`` is the (band, multipliers, pivots) factor kept from earlier steps: used when
     ``use_kept`` (``solver.tangent_reuse``), and overwritten by every fresh factorisation
     when ``mc.tangent_reuse > 0``. ``hist`` receives the residual norms (a count of them
@@ -1331,6 +1697,11 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border):
     n_el = mc.elements.shape[0]
     n_gp = mc.N.shape[0]
     n = mc.res_weights.shape[0]
+    if driven is None:
+        n_h = 0
+    else:
+        n_h = driven[0].shape[0]
+    n_tot = n + n_h
     dt, t_eval, th, th_d, th_dd, hub_motion, load_scale, e_R, c_ex, a_prev, A_prev = step
     d_map, dd_map, ddd_map, Q_map, WQ, AQ = slave_maps(mc, th, th_d, th_dd)
     Rh = np.empty((3, 3))
@@ -1355,8 +1726,13 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border):
         for c in range(3):
             arm0[p, c] = x0[p, c] - x0[mc.master[p], c]
     s0 = (x0, R0, v0, W0, s0[4], s0[5], s0[6], s0[7], H0, arm0, s0[8], s0[9])
-    wk = _make_work(P, n_el, n_gp, n)
-    wn = _make_work(P, n_el, n_gp, n)
+    wk = _make_work(P, n_el, n_gp, n_tot)
+    wn = _make_work(P, n_el, n_gp, n_tot)
+    n_hinges = th.shape[0]
+    hk = (np.empty(n_h), np.empty(n_hinges), np.empty(n_hinges), np.empty(n_hinges),
+          np.empty(n_hinges), np.empty((3, n_h)))
+    hn = (np.empty(n_h), np.empty(n_hinges), np.empty(n_hinges), np.empty(n_hinges),
+          np.empty(n_hinges), np.empty((3, n_h)))
     tmp = (np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)),
            np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)), np.empty((P, 3)),
            np.empty((P, 3)), np.empty((P, 3, 3)), np.empty((P, 3)), np.empty((P, 6)))
@@ -1367,12 +1743,19 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border):
     else:
         na = mc.n_band
         own = (np.empty((na, 3 * mc.kl + 1)), np.empty((na, mc.kl)),
-               np.empty((2, n), np.int64), np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)))
-    dz = np.empty(n)
+               np.empty((2, n_tot), np.int64), np.empty((0, 18, 18)), np.empty((2, 0, 3, 3)))
+    dz = np.empty(n_tot)
     iw = mc.inc_weights
     _predict(mc.predictor, mc.scheme, mc.hub_fixed, s0, dt, c_ex, a_prev, A_prev, wk[0],
              wk[1])
-    _evaluate(mc, s0, step, wk, tmp)
+    if driven is None:
+        _evaluate(mc, s0, step, wk, tmp)
+    else:
+        # First order (DrivenStepper._predict).
+        for j in range(n_h):
+            k = driven[0][j]
+            hk[0][j] = driven[1][0, k] + dt * driven[1][1, k]
+        _evaluate_driven(mc, s0, step, wk, tmp, driven, hk)
     n_fresh = 0
     have_kept = use_kept
     kept_ok = True
@@ -1415,7 +1798,8 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border):
                 # Turned: the kept element tangents turned with the elements, the rest of
                 # the tangent (inertia, loads, clamp terms) exact here: refactorised once a
                 # step.
-                ok = _assemble(mc, s0, step, wk, buf, own, turned, differenced, border)
+                ok = _assemble(mc, s0, step, wk, buf, own, turned, differenced, border,
+                               driven, hk)
                 if turned:
                     refresh = False
                 else:
@@ -1429,18 +1813,30 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border):
             good = _all_finite(dz)
             if good:
                 _apply(mc.dof_index, wk[0], wk[1], dz, wn[0], wn[1])
-                _evaluate(mc, s0, step, wn, tmp)
+                if driven is None:
+                    _evaluate(mc, s0, step, wn, tmp)
+                else:
+                    for j in range(n_h):
+                        hn[0][j] = hk[0][j] + dz[n + j]
+                    _evaluate_driven(mc, s0, step, wn, tmp, driven, hn)
             if fresh or attempt == 1 or (good and wn[16][0] <= CONTRACTION * rn):
                 break
         if not good:
             code, its = FAIL_NONFINITE_INCREMENT, it + 1
             break
         wk, wn = wn, wk
+        hk, hn = hn, hk
         s = 0.0
         for i in range(n):
             s += (dz[i] * iw[i]) ** 2
-        ratio_last = math.sqrt(s) / max(
-            _distance(mc.tr_free, mc.rot_free, mc.L, x0, R0, wk[0], wk[1]), 1e-300)
+        dist = _distance(mc.tr_free, mc.rot_free, mc.L, x0, R0, wk[0], wk[1])
+        if driven is not None:
+            dh = 0.0
+            for j in range(n_h):
+                s += (dz[n + j] * mc.L) ** 2
+                dh += ((hk[0][j] - driven[1][0, driven[0][j]]) * mc.L) ** 2
+            dist = math.sqrt(dist ** 2 + dh)
+        ratio_last = math.sqrt(s) / max(dist, 1e-300)
         if mc.increment_test and ratio_last < mc.increment_tol:
             rn = wk[16][0]
             hist[n_hist] = rn
@@ -1449,6 +1845,16 @@ def newton_step(mc_fields, s0, step, kept, use_kept, hist, differenced, border):
             else:
                 code, its = FAIL_NONFINITE_RESIDUAL, it + 1
             break
+    if driven is not None:
+        out = driven[5]
+        for j in range(n_h):
+            k = driven[0][j]
+            out[0, j] = hk[0][j]
+            out[1, j] = hk[2][k]
+            out[2, j] = hk[3][k]
+            out[3, j] = hk[4][k]
+            for c in range(3):
+                out[4 + c, j] = hk[5][c, j]
     return _result(code, its, n_fresh, wk, R0, mc.deploy_axis)
 
 
