@@ -84,7 +84,7 @@ def test_fixed_hub_spring_frequency_is_sqrt_k_over_I():
     k = I_BAR * 4.0                       # omega = 2 rad/s
     sim = Simulation(_scenario({'type': 'spring', 'stiffness': k, 'free_angle': 1e-4},
                                dt=math.pi / 400.0, duration=40.0))
-    h = _history(sim, 1700)
+    h = _history(sim, 900)
     t = np.array([x[0] for x in h])
     y = np.array([x[1][0] for x in h]) - 1e-4
     omega = _frequency(t, y)

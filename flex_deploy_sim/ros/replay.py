@@ -16,8 +16,9 @@ Before the first message the replay waits until each topic it waits on has
 ``--wait-subscribers`` subscribers (or ``--wait-timeout`` seconds have passed), then
 ``--delay`` seconds. It waits on the topics named by ``--wait-topics``; by default on every
 replayed topic except the simulator's command inputs (``~/hinge_targets``,
-``~/hinge_trajectory``, ``~/hinge_commands``, ``~/hub/wrench``: only a running simulator
-subscribes to those) and ``/clock``. At the end
+``~/hinge_trajectory``, ``~/hinge_commands``, ``~/hub/wrench``, ``~/hinge_efforts``: only a
+running simulator subscribes to those) and ``/clock``. The node's ``~/events`` (resets,
+latches) are replayed with the rest. At the end
 it prints the number of messages published per topic. The file is checked first
 (:func:`readable`): a missing, empty, corrupt (a CRC mismatch, a bad record: the byte
 offset is named) or non-MCAP file is an error (exit code 1) and nothing is replayed; a
