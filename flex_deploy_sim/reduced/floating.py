@@ -107,9 +107,10 @@ from flex_deploy_sim.fem import dynamics as dyn
 from flex_deploy_sim.fem.modes import linearise
 from flex_deploy_sim.fem.rotations import exp_so3, log_so3
 from flex_deploy_sim.reduced import _floating_kernels as kern
+from flex_deploy_sim.reduced.stepping import step_with_cuts
 from flex_deploy_sim.scenario.loader import MODE_KIND_ALIASES, MODE_KINDS, reduced_refusal
 from flex_deploy_sim.solver import integrators
-from flex_deploy_sim.solver.integrators import State, StepReport
+from flex_deploy_sim.solver.integrators import State
 
 RTOL = 1e-13
 """Newton tolerance: weighted residual / momentum norm of the step (see ``newton``)."""
@@ -724,14 +725,6 @@ def strain_matrix(model, geo, kb, ks, monomials, m):
     return S
 
 
-def _report(converged, t, dt, iterations, step_cuts, residual_norms, reason):
-    """Return a ``StepReport`` without the frozen dataclass's per-field setattr."""
-    r = object.__new__(StepReport)
-    r.__dict__.update(converged=converged, t=t, dt=dt, iterations=iterations,
-                      step_cuts=step_cuts, residual_norms=residual_norms, reason=reason)
-    return r
-
-
 class FloatingStepper:
     """Floating-frame reduced integrator with the contract of ``integrators.Stepper``.
 
@@ -863,27 +856,7 @@ class FloatingStepper:
         """
         self._wrench = getattr(inputs, 'hub_wrench', None)
         s0 = self.from_state(state)
-        new, it, hist, reason = self._try(s0, dt)
-        if new is not None:
-            return new, _report(True, state.t, dt, it, 0, (hist,), '')
-        total = it
-        hists = [hist]
-        for level in range(1, self.settings.max_step_cuts + 1):
-            n_sub = 2 ** level
-            h = dt / n_sub
-            s = s0
-            hists = []
-            for _ in range(n_sub):
-                s, it, hist, reason = self._try(s, h)
-                total += it
-                hists.append(hist)
-                if s is None:
-                    break
-            if s is not None:
-                s.__dict__['step_index'] = s0.step_index + 1
-                return s, StepReport(True, state.t, dt, total, level, tuple(hists))
-        return None, StepReport(False, state.t, dt, total, self.settings.max_step_cuts,
-                                tuple(hists), reason)
+        return step_with_cuts(self._try, s0, state.t, dt, self.settings.max_step_cuts)
 
     # -- diagnostics ------------------------------------------------------------------------
     def angular_momentum(self, state):

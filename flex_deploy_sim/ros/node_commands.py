@@ -525,6 +525,10 @@ class CommandIntake:
         hub_id, world_id, in_orbit = self.wrench_frames
         item.command = wrench_from_message(item.msg, hub_id, world_id, in_orbit,
                                            self.sim.model.has_hub)
+        refuse = getattr(getattr(self.sim, 'stepper', None), 'refuse_wrench', None)
+        reason = refuse(item.command) if refuse is not None else None
+        if reason:
+            raise CommandError(f'hub/wrench: {reason}')
 
     def _handle_wrench_burst(self, taken):
         """Record and validate every wrench of ``taken``; hold the newest valid one.

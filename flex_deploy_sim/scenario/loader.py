@@ -56,7 +56,14 @@ CONVERGENCE_TESTS = ('residual', 'increment')
 PREDICTORS = ('auto', 'report', 'second_order', 'extrapolated', 'constant')
 ELEMENT_TANGENTS = ('difference', 'closed_form')
 TANGENT_REFRESHES = ('iteration', 'step')
-REDUCED_METHODS = ('projected', 'floating')
+REDUCED_METHODS = ('projected', 'floating', 'strain')
+STRAIN_KINDS = ('bending', 'axial', 'shear')
+"""The strain fields of ``reduced.method: strain`` (``reduced.strain_modes``' keys)."""
+STRAIN_BASES = ('modes', 'legendre')
+"""The shapes of its bending strain modes (``reduced.strain_basis``)."""
+DEFAULT_STRAIN_MODES = (('bending', 6), ('axial', 2), ('shear', 4))
+STRAIN_INTEGRATORS = ('yoshida4', 'midpoint')
+"""The time integrators of ``reduced.method: strain`` (``reduced.integrator``)."""
 MODE_KINDS = ('rigid', 'bending_in_plane', 'bending_out_of_plane', 'axial', 'torsion')
 """The kinds of a mode, by its largest share of modal kinetic energy (``fem.mode_kinds``)."""
 MODE_KIND_ALIASES = {'bending': 'bending_in_plane'}
@@ -185,7 +192,8 @@ _LOAD_KEYS = ('target', 'bar', 'node', 'frame', 'force', 'moment', 'time_functio
 _ORBIT_KEYS = ('altitude', 'mu', 'earth_radius', 'initial_direction', 'initial_rate',
                'gravity_gradient')
 _REDUCED_KEYS = ('method', 'modes', 'derivatives', 'derivative_method', 'update_every',
-                 'frame', 'n_modes', 'kinds', 'nonlinearity', 'derivative_step')
+                 'frame', 'n_modes', 'kinds', 'nonlinearity', 'derivative_step',
+                 'strain_modes', 'strain_basis', 'segments', 'gauss_points', 'integrator')
 _SOLVER_KEYS = ('scheme', 'dt', 'convergence', 'residual_tol', 'increment_tol',
                 'max_iterations', 'max_step_cuts', 'predictor', 'rotary_inertia',
                 'tangent_reuse', 'tangent_refresh', 'element_tangent', 'rho_inf')
@@ -527,6 +535,16 @@ class ReducedSettings:
         derivative_step: size of the configuration perturbation of the central differences
             of the tangent along a mode (seed eq. 3.9), as its largest nodal displacement
             relative to the structure's characteristic length.
+        strain_modes: strain: ``((kind, count), ...)`` over ``STRAIN_KINDS``, the number of
+            modes of each strain field (curvature, axial strain, shear strain).
+        strain_basis: strain: the bending modes' shapes, ``modes`` (the curvatures of the
+            clamped-free beam's bending modes) or ``legendre`` (Legendre polynomials along
+            the bar, the first a constant curvature); axial and shear strains always take
+            Legendre polynomials.
+        segments, gauss_points: strain: the quadrature along the bar (equal segments, Gauss
+            points in each).
+        integrator: strain: ``yoshida4`` (Yoshida's fourth-order composition of three
+            variational midpoint substeps) or ``midpoint`` (one, second order).
     """
 
     method: str
@@ -539,6 +557,11 @@ class ReducedSettings:
     kinds: Optional[tuple]
     nonlinearity: str
     derivative_step: float
+    strain_modes: tuple = DEFAULT_STRAIN_MODES
+    strain_basis: str = 'modes'
+    segments: int = 4
+    gauss_points: int = 8
+    integrator: str = 'yoshida4'
 
     def to_dict(self):
         """Return the scenario mapping."""
@@ -549,7 +572,10 @@ class ReducedSettings:
                 'n_modes': self.n_modes,
                 'kinds': None if self.kinds is None else list(self.kinds),
                 'nonlinearity': self.nonlinearity,
-                'derivative_step': self.derivative_step}
+                'derivative_step': self.derivative_step,
+                'strain_modes': dict(self.strain_modes), 'strain_basis': self.strain_basis,
+                'segments': self.segments, 'gauss_points': self.gauss_points,
+                'integrator': self.integrator}
 
 
 @dataclass(frozen=True, eq=False)
@@ -1185,6 +1211,26 @@ def _floating_kinds(raw, path, source):
     return tuple(kinds)
 
 
+def _strain_modes(raw, path, source):
+    """Return ``reduced.strain_modes`` (a mapping of strain kinds to counts) as pairs."""
+    if raw is None:
+        return DEFAULT_STRAIN_MODES
+    if not isinstance(raw, dict) or not raw:
+        raise ScenarioError(f'{path} must be a mapping of strain kinds ({", ".join(STRAIN_KINDS)})'
+                            f' to counts, got {_describe(raw)}', source, path)
+    counts = dict.fromkeys(STRAIN_KINDS, 0)
+    for key, count in raw.items():
+        where = join_path(path, str(key))
+        if key not in STRAIN_KINDS:
+            raise ScenarioError(f'{where} is not a strain kind; kinds: {", ".join(STRAIN_KINDS)}',
+                                source, where)
+        if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 12:
+            raise ScenarioError(f'{where} must be an integer in 0..12, got {_describe(count)}',
+                                source, where)
+        counts[key] = int(count)
+    return tuple(counts.items())
+
+
 def _reduced(data, source):
     """Return the ReducedSettings of the ``reduced`` mapping, or None."""
     if data is None:
@@ -1236,7 +1282,67 @@ def _reduced(data, source):
         kinds=_floating_kinds(f.raw('kinds', None), f.path('kinds'), source),
         nonlinearity=f.enum('nonlinearity', FLOATING_NONLINEARITIES, 'cubic'),
         derivative_step=f.float('derivative_step', 1e-4, gt=0.0,
-                                within=RANGES['derivative_step']))
+                                within=RANGES['derivative_step']),
+        strain_modes=_strain_modes(f.raw('strain_modes', None), f.path('strain_modes'),
+                                   source),
+        strain_basis=f.enum('strain_basis', STRAIN_BASES, 'modes'),
+        segments=f.int('segments', 4, ge=1, le=64),
+        gauss_points=f.int('gauss_points', 8, ge=2, le=16),
+        integrator=f.enum('integrator', STRAIN_INTEGRATORS, 'yoshida4'))
+
+
+PLANE_TOL = 1e-9
+"""``reduced.method: strain``: the relative size of an out-of-plane component (a direction, a
+moment, a rate) taken as zero."""
+
+
+def section_axis_along(dcm_BS, axis_B):
+    """Return ``(c, sign)``: the section axis (1 or 2) of ``dcm_BS`` along ``axis_B``, or None."""
+    for c in (1, 2):
+        d = float(dcm_BS[:, c] @ axis_B)
+        if abs(abs(d) - 1.0) < PLANE_TOL:
+            return c, float(np.sign(d))
+    return None
+
+
+def _off(vec, axis):
+    """Return the size of ``vec``'s part normal to the unit ``axis``, relative (at least 1)."""
+    vec = np.asarray(vec, dtype=float)
+    return np.linalg.norm(vec - (vec @ axis) * axis) / max(np.linalg.norm(vec), 1.0)
+
+
+def _strain_refusal(scenario, head):
+    """Return ``(reason, key)`` for what the planar strain model does not model, or None."""
+    hub = scenario.hub
+    axis = np.array([0.0, 0.0, 1.0])        # the hub angle's axis without hinges: B's z axis
+    plane = f'{head} models the plane normal to the hub axis {axis.tolist()}'
+    if not hub.translation_fixed:
+        return (f"{head} needs hub.translation: fixed (the rod's base turns about the hub "
+                f'centre, fixed in N); got free', 'hub.translation')
+    if _off(hub.initial_rate_B, axis) > PLANE_TOL:
+        return (f'{plane}: hub.initial_rate {np.asarray(hub.initial_rate_B).tolist()} rad/s '
+                f'must be along it', 'hub.initial_rate')
+    conn = scenario.bars[0].connection
+    e1 = np.asarray(conn.dcm_BS[:, 0], dtype=float)
+    if abs(e1 @ axis) > PLANE_TOL:
+        return (f'{plane}: bars[0].connection.direction {e1.tolist()} must lie in it',
+                'bars[0].connection.direction')
+    point = np.asarray(conn.point_B, dtype=float)
+    if abs(point @ axis) > PLANE_TOL * max(np.linalg.norm(point), 1.0):
+        return (f'{plane} through the hub centre: bars[0].connection.point {point.tolist()} m '
+                f'must lie in it', 'bars[0].connection.point')
+    if section_axis_along(conn.dcm_BS, axis) is None:
+        return (f'{plane}: a section axis of bars[0] must be along it (bars[0].connection.up '
+                f'along the hub axis or normal to it)', 'bars[0].connection.up')
+    for i, ld in enumerate(scenario.loads):
+        if ld.target != 'hub':
+            return (f'{head} takes loads on the hub only (moments about its axis); '
+                    f'loads[{i}].target is {ld.target!r} (valid: hub)', f'loads[{i}].target')
+        if _off(ld.moment, axis) > PLANE_TOL:
+            return (f'{head} takes hub moments about the hub axis {axis.tolist()} only; '
+                    f'loads[{i}].moment is {np.asarray(ld.moment).tolist()} N m',
+                    f'loads[{i}].moment')
+    return None
 
 
 def reduced_refusal(scenario, method):
@@ -1249,13 +1355,17 @@ def reduced_refusal(scenario, method):
     basis belongs to; the projected model would report hinge torques that carry the residual
     its basis leaves out, 200 times the full model's on ``case1_2bar_L1_iratio5``). The
     floating model needs the hub (its frame is the hub frame); the projected model's
-    ``frame: body`` turns about the hub, so it needs one too.
+    ``frame: body`` turns about the hub, so it needs one too. The strain model is planar
+    (``_strain_refusal``): the hub fixed in translation, the bar, its section, the initial
+    rate and the loads' moments in or about the plane normal to the hub axis, loads on the
+    hub only.
     """
     head = f'reduced.method: {method}'
     hub = scenario.hub
-    if method == 'floating' and hub is None:
-        return (f'{head} needs a hub (the floating frame is the hub frame); hub is missing',
-                'hub')
+    if method in ('floating', 'strain') and hub is None:
+        frame = ('the floating frame is the hub frame' if method == 'floating'
+                 else "the hub is the rod's base")
+        return (f'{head} needs a hub ({frame}); hub is missing', 'hub')
     if scenario.orbit is not None:
         return (f'{head} does not model an orbit (its modes are those of the unrestrained '
                 f'structure; the gravity gradient restrains them); orbit must be absent',
@@ -1275,6 +1385,10 @@ def reduced_refusal(scenario, method):
                 f'residual the basis leaves out; another arm on the hub is not in the basis '
                 f'either; valid: one bar with connection type '
                 f'{"clamp" if hub is not None else "free"})', f'bars[{k}].connection.type')
+    if method == 'strain':
+        refusal = _strain_refusal(scenario, head)
+        if refusal is not None:
+            return refusal
     reduced = scenario.reduced
     if (method == 'projected' and hub is None and reduced is not None
             and reduced.frame == 'body'):
