@@ -175,3 +175,23 @@ def test_a_wrench_older_than_the_timeout_drops_to_zero_with_a_warning(ros):
     assert h1 - h0 == pytest.approx(50.0 * 1.0, rel=1e-9)
     warn, text = sim.wrench.status()
     assert warn and 'timed out after 1 s' in text
+
+
+def test_the_strain_model_refuses_a_torque_off_its_plane_and_keeps_the_held_one(ros):
+    """A planar model's node: a torque about x is rejected with the reason; z is held."""
+    from geometry_msgs.msg import WrenchStamped
+    sim = ros.add(sim_node.SimNode(context=ros.ctx, parameter_overrides=[
+        Parameter('scenario', value='part1_hub_beam'),
+        Parameter('scenario_overrides', value=['reduced.method=strain', 'loads=[]']),
+        Parameter('real_time_factor', value=1.0), Parameter('duration', value=0.0)]))
+    good = WrenchStamped()
+    good.header.frame_id = 'hub'
+    good.wrench.torque.z = 100.0
+    assert sim.handle_command('wrench', good, b'')
+    held = sim.sim.inputs.hub_wrench
+    bad = WrenchStamped()
+    bad.header.frame_id = 'hub'
+    bad.wrench.torque.x = 10.0
+    assert not sim.handle_command('wrench', bad, b'')
+    assert 'stays in the plane normal to the hub axis' in sim.commands.last_rejection
+    assert sim.sim.inputs.hub_wrench is held

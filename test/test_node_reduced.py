@@ -215,3 +215,26 @@ def test_projected_integrator_on_the_modal_topics(ros, mode_calls):
     values = _diagnostic_values(r['diagnostics'][-1])
     assert values['reduced basis'] == node.sim.basis_description()
     assert values['reduced coordinates'] == str(n)
+
+
+def test_strain_model_on_the_modal_topics(ros, mode_calls):
+    """The strain model (part1_hub_beam, its default basis): 12 strain coordinates.
+
+    The same layout and keys as the projected integrator; the last amplitudes are the final
+    state's ``reduced_coordinates()`` exactly; the diagnostics describe the strain modes.
+    """
+    node = ros.run('part1_hub_beam', ['reduced.method=strain', 'solver.dt=0.005'],
+                   duration=0.5, publish_period=0.1)
+    assert node.sim.reduced
+    assert mode_calls == {'compute_modes': 0, 'modal_amplitudes': 0}
+    r = ros.received
+    assert len(r['modal_amplitudes']) == len(r['odometry']) == 6
+    for amp in r['modal_amplitudes']:
+        assert _layout(amp) == ([('reduced', 12, 12)], 0)
+    final = node.sim.reduced_coordinates()
+    assert list(r['modal_amplitudes'][-1].data) == final.tolist()
+    assert np.abs(final).max() > 0.0
+    values = _diagnostic_values(r['diagnostics'][-1])
+    assert values['reduced basis'] == node.sim.basis_description()
+    assert 'strain coordinates' in values['reduced basis']
+    assert values['reduced coordinates'] == '12'

@@ -406,9 +406,10 @@ class StrainStepper:
         shapes = ('clamped-free mode curvatures' if b.shapes == 'modes'
                   else 'Legendre curvatures')
         q = self.quadrature
-        return (f'strain coordinates: {name} as a planar Reissner rod, {b.bending} bending '
-                f'({shapes}), {b.axial} axial, {b.shear} shear strain modes '
-                f'({", ".join(b.labels())}); quadrature {q.segments} x {q.ng} points')
+        return (f'strain coordinates: {name} as a planar Reissner rod on {b.n_strain} strain '
+                f'modes, {b.bending} bending ({shapes}), {b.axial} axial, {b.shear} shear '
+                f'({", ".join(b.labels())}); quadrature {q.segments} x {q.ng} points, '
+                f'{self.integrator}')
 
     def reduced_coordinates(self, state):
         """Return the strain coordinates ``q`` (n - 1,) [-] of ``state``."""

@@ -37,18 +37,27 @@ from flex_deploy_sim.simulation import Simulation
 from flex_deploy_sim.studies.common import panel_grid, save_small_png, study_command
 
 SCENARIO = 'part1_hub_beam'
+SAMPLE_DT = 0.01
+"""The histories' sampling [s] (the report's dt)."""
 M0 = 1.0e6
 """The report's moment amplitude [N m] (CASES.md)."""
 
 
 @dataclass(frozen=True)
 class Basis:
-    """One reduced model of the study: a label, its figure and its scenario overrides."""
+    """One reduced model of the study: a label, its figure and its scenario overrides.
+
+    ``converged``: the model runs at the coarsest step of ``DT_LADDER`` that converges it
+    to ``DT_TOL`` (against its own run at ``DT_LADDER``'s finest), on the cases of a
+    converged mesh only (a continuum model: the 2-element full model is not its reference);
+    otherwise at the case's dt (the report's 0.01 s).
+    """
 
     key: str
     label: str
     figure: str
     overrides: tuple
+    converged: bool = False
 
 
 def _projected(modes, derivatives=(), method='nelson', update_every=0, frame='inertial'):
@@ -96,7 +105,26 @@ BASES = (
     Basis('floating3_linear', 'floating frame, 3 in-plane clamped modes, linear', 'fig4',
           ('reduced.method=floating', 'reduced.n_modes=3', 'reduced.kinds=[bending]',
            'reduced.nonlinearity=linear')),
+    Basis('strain', 'strain coordinates, 6 bending + 2 axial + 4 shear strain modes', 'fig4',
+          ('reduced.method=strain',), converged=True),
 )
+
+REFERENCE_DT = 0.0003125
+"""The reference's step [s]: the full model at 1/32 of the report's dt (its estimated
+error, from the run at twice this step, is in the table)."""
+
+DT_LADDER = (0.01, 0.005, 0.0025, 0.00125, 0.000625)
+"""The steps [s] tried for the models run at their converged dt (``converged``, and the full
+model's own row ``full_converged``), coarsest first."""
+
+DT_TOL = 1e-3
+"""A run is converged in dt when its RMS difference to the finest run of its ladder (the
+reference, for the full model) is within this fraction of the RMS signal."""
+
+STRAIN_MODES = ((1, 2, 4), (2, 2, 4), (3, 2, 4), (4, 2, 4), (5, 2, 4), (6, 2, 4), (8, 2, 4),
+                (6, 0, 0), (6, 2, 0), (6, 0, 4), (6, 1, 2))
+"""The strain model's convergence in modes: ``(bending, axial, shear)`` counts, run at the
+default basis's converged dt on the converged-mesh cases."""
 
 FIGURES = {
     'fig2': ('fig2_modes.png', 'Fig. 2: modal bases (seed Part I section 4.1)'),
@@ -116,6 +144,11 @@ class Case:
     moment: float
     elements: int
     duration: float
+
+    @property
+    def converged_mesh(self):
+        """True for the cases the continuum models are judged on (4 or more elements)."""
+        return self.elements >= 4
 
     def overrides(self):
         """Return the scenario overrides of the case."""
@@ -147,15 +180,25 @@ class Run:
     ms_per_step: float
     failure: str
     description: str
+    dt: float = 0.01
+
+    @property
+    def ms_per_second(self):
+        """Solver time per simulated second [ms]."""
+        return self.ms_per_step / self.dt
 
 
-def run(case, overrides=()):
+def run(case, overrides=(), dt=None):
     """Run ``SCENARIO`` for ``case`` with extra ``overrides``; return the ``Run``.
 
-    Only ``Simulation.advance`` is timed. A failed step ends the run; the history up to it
-    is kept and ``failure`` says what happened.
+    ``dt``: the step [s] (default the scenario's, 0.01 s); the history is sampled every
+    0.01 s whatever the step, so that runs compare sample by sample. Only
+    ``Simulation.advance`` is timed. A failed step ends the run; the history up to it is
+    kept and ``failure`` says what happened.
     """
-    sim = Simulation(SCENARIO, list(case.overrides()) + list(overrides))
+    extra = [] if dt is None else [f'solver.dt={dt!r}']
+    sim = Simulation(SCENARIO, list(case.overrides()) + list(overrides) + extra)
+    every = max(1, int(round(SAMPLE_DT / sim.dt)))
     t, tip, hub = [sim.t], [sim.observe().tip_deflection], [sim.state.hub_angle]
     spent = 0.0
     steps = 0
@@ -170,22 +213,26 @@ def run(case, overrides=()):
             break
         spent += time.perf_counter() - start
         steps += 1
+        if steps % every:
+            continue
         obs = sim.observe()
         t.append(sim.t)
         tip.append(obs.tip_deflection)
         hub.append(sim.state.hub_angle)
     description = sim.basis_description() or 'full model'
     return Run(np.array(t), np.array(tip), np.array(hub), 1e3 * spent / max(steps, 1),
-               failure, description)
+               failure, description, float(sim.dt))
 
 
 def compare(full, red, duration):
-    """Return ``(rms_rel, t_10, peak)`` of a reduced run against the full one.
+    """Return ``(rms_rel, t_10, peak, rms_rms)`` of a run against the reference ``full``.
 
-    ``rms_rel``: RMS of the tip error over the whole run relative to the full model's peak
-    (a run that failed counts its missing part as the full model's RMS: an error of 100 %
-    of the signal); ``t_10``: first time the error exceeds 10 % of that peak (the failure
-    time if it failed first, ``inf`` if never); ``peak``: the full model's ``max |tip|``.
+    ``rms_rel``: RMS of the tip error over the whole run relative to the reference's peak
+    (a run that failed counts its missing part as the reference's RMS: an error of 100 %
+    of the signal); ``rms_rms``: the same RMS relative to the reference's RMS (the stricter
+    measure, about twice the other here); ``t_10``: first time the error exceeds 10 % of
+    the peak (the failure time if it failed first, ``inf`` if never); ``peak``: the
+    reference's ``max |tip|``.
     """
     peak = float(np.max(np.abs(full.tip)))
     n = min(len(red.t), len(full.t))
@@ -193,6 +240,7 @@ def compare(full, red, duration):
     missing = full.tip[n:]
     sq = float(np.sum(err ** 2) + np.sum(missing ** 2))
     rms = math.sqrt(sq / len(full.t)) / peak
+    signal = math.sqrt(float(np.mean(full.tip ** 2)))
     over = np.nonzero(np.abs(err) > 0.1 * peak)[0]
     if over.size:
         t_10 = float(full.t[over[0]])
@@ -200,7 +248,7 @@ def compare(full, red, duration):
         t_10 = float(red.t[-1])
     else:
         t_10 = math.inf
-    return rms, t_10, peak
+    return rms, t_10, peak, math.sqrt(sq / len(full.t)) / signal
 
 
 def write_csv(path, r):
@@ -214,6 +262,8 @@ def write_csv(path, r):
 
 
 BEYOND = {
+    'strain': ('strain coordinates, 6 + 2 + 4 strain modes', 'strain 12', '#CC79A7', '-',
+               2.2),
     'floating3': ('floating frame, 3 clamped modes, cubic', 'floating 3 cubic', '#0072B2',
                   '-', 1.8),
     'floating3_linear': ('floating frame, 3 clamped modes, linear', 'floating 3 linear',
@@ -235,7 +285,7 @@ per group), line style, width. Okabe-Ito colours for the bases that make the poi
 floating model solid, the projected bases in body axes dashed. Also the legend's order.
 """
 
-BEYOND_TIP = ('floating3', 'deriv9_body')
+BEYOND_TIP = ('strain', 'floating3', 'deriv9_body')
 """The bases drawn over the full model's tip displacement in fig. 4 (the errors show all)."""
 
 BEYOND_OFF_SCALE = 3.0
@@ -272,6 +322,11 @@ def _off_scale_note(name, t, y, lim):
             f'(max |tip| {np.max(np.abs(y)):.3g} m)')
 
 
+def _reference(runs):
+    """Return the run the figures compare with: the reference, else the full model's."""
+    return runs.get('reference', runs['full'])
+
+
 def _running_error(full, r):
     """Return ``(t, e)``: the largest ``|tip - full tip|`` so far / the full peak."""
     peak = float(np.max(np.abs(full.tip)))
@@ -295,14 +350,16 @@ def _beyond_figure(path, title, cases_, results):
     legend = {}
     for i, case in enumerate(cases_):
         ax_tip, ax_err = axes[i, 0], axes[i, 1]
-        full = results[case.key]['full']
+        runs = results[case.key]
+        full = _reference(runs)
         peak = float(np.max(np.abs(full.tip)))
         legend['full'] = ax_tip.plot(full.t, full.tip, 'k-', lw=2.0)[0]
-        shown = [results[case.key][k] for k in BEYOND_TIP]
+        tip_keys = [k for k in BEYOND_TIP if k in runs][:2]
+        shown = [runs[k] for k in tip_keys]
         top = max(float(np.max(np.abs(r.tip))) for r in shown + [full])
         lim = 1.08 * min(top, BEYOND_OFF_SCALE * peak)
         notes = []
-        for key, r in zip(BEYOND_TIP, shown):
+        for key, r in zip(tip_keys, shown):
             name, _, colour, style, width = BEYOND[key]
             ax_tip.plot(r.t, r.tip, color=colour, ls=style, lw=width)
             note = _off_scale_note(name, r.t, r.tip, lim)
@@ -315,7 +372,9 @@ def _beyond_figure(path, title, cases_, results):
         lowest, highest = 1.0, 0.0
         errors = []
         for key, (name, tag, colour, style, width) in BEYOND.items():
-            r = results[case.key][key]
+            if key not in runs:
+                continue
+            r = runs[key]
             t, e = _running_error(full, r)
             colour = colour or '0.6'
             h = ax_err.plot(t, e, color=colour, ls=style, lw=width)[0]
@@ -361,7 +420,7 @@ def _beyond_figure(path, title, cases_, results):
             ax_err.set_xlabel('time t [s]')
     handles, labels = [legend['full']], ['full model (the reference)']
     for key, (name, _, colour, style, _) in BEYOND.items():
-        if colour:
+        if colour and key in legend:
             handles.append(legend[key])
             labels.append(name)
     for style, kind in (('-', 'floating frame'), ('--', 'body frame')):
@@ -383,6 +442,45 @@ def _beyond_figure(path, title, cases_, results):
     plt.close(fig)
 
 
+STRAIN_FIGURE = 'fig5_strain_modes.png'
+"""The strain model's convergence in the number of bending modes (``_strain_figure``)."""
+
+
+def _strain_figure(path, cases_, strain_rows):
+    """Draw the strain model's error against the number of bending modes, per case.
+
+    The rows with 2 axial and 4 shear modes, bending 1 to 8; the stricter measure (RMS over
+    RMS) and the other, log scale, with the goals 1 % (M0) and 0.3 % (below).
+    """
+    plt, fig, axes = panel_grid(1, (5.6, 3.4), (0.2, 0.6))
+    ax = axes[0, 0]
+    colours = ('#0072B2', '#D55E00', '#009E73', '#CC79A7')
+    shown = [c for c in cases_ if any(r['case'] == c.key for r in strain_rows)]
+    for colour, case in zip(colours, shown):
+        pts = sorted((int(r['bending']), float(r['rms_error_rel_rms']),
+                      float(r['rms_error_rel_peak'])) for r in strain_rows
+                     if r['case'] == case.key and int(r['axial']) == 2
+                     and int(r['shear']) == 4)
+        if not pts:
+            continue
+        nb, strict, loose = zip(*pts)
+        ax.semilogy(nb, strict, 'o-', color=colour, label=f'{case.label}: RMS / RMS')
+        ax.semilogy(nb, loose, 's--', color=colour, ms=3, lw=0.8,
+                    label=f'{case.label}: RMS / peak')
+    ax.axhline(0.01, color='k', lw=0.8, ls=':')
+    ax.axhline(0.003, color='k', lw=0.8, ls='-.')
+    ax.set_xlabel('bending strain modes (with 2 axial, 4 shear)')
+    ax.set_ylabel('RMS tip error against the reference')
+    ax.set_title('Strain coordinates: convergence in the number of modes\n'
+                 'dotted: the 1 % goal at M0; dash-dot: 0.3 % at M0/10 and M0/100',
+                 fontsize=9)
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(fontsize=7, frameon=False)
+    fig.tight_layout()
+    save_small_png(fig, path)
+    plt.close(fig)
+
+
 def _wrap(text, width):
     """Return ``text`` broken into lines of at most about ``width`` characters."""
     import textwrap
@@ -398,8 +496,10 @@ def load_results(out_dir, cases_=None):
     results = {}
     for case in cases_ or cases():
         results[case.key] = {}
-        for key in ['full'] + [b.key for b in BASES]:
+        for key in list(FULL_ROWS) + [b.key for b in BASES]:
             path = Path(out_dir) / 'csv' / f'{case.key}__{key}.csv'
+            if not path.exists() and key != 'full':
+                continue
             data = np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
             results[case.key][key] = Run(data[:, 0], data[:, 1], data[:, 2], 0.0, '', '')
     return results
@@ -415,6 +515,11 @@ def redraw_figures(out_dir, quick=False, figures=None):
     for figure, (name, title) in FIGURES.items():
         if figures is None or figure in figures:
             _figure(Path(out_dir) / name, title, cs, results, figure)
+    path = Path(out_dir) / 'strain_modes.csv'
+    if path.exists() and (figures is None or 'fig5' in figures):
+        with open(path, newline='') as f:
+            rows = list(csv.DictReader(f))
+        _strain_figure(Path(out_dir) / STRAIN_FIGURE, cs, rows)
 
 
 def _figure(path, title, cases_, results, figure):
@@ -425,8 +530,8 @@ def _figure(path, title, cases_, results, figure):
     n = len(cases_)
     plt, fig, axes = panel_grid(n, (5.2, 3.0), (3.6, 0.6))
     for ax, case in zip(axes.ravel(), cases_):
-        full = results[case.key]['full']
-        ax.plot(full.t, full.tip, 'k-', lw=2.0, label='full model')
+        full = _reference(results[case.key])
+        ax.plot(full.t, full.tip, 'k-', lw=2.0, label='full model (the reference)')
         for b in BASES:
             if b.figure != figure:
                 continue
@@ -457,39 +562,128 @@ def study(out_dir, quick=False, progress=print):
     out.mkdir(parents=True, exist_ok=True)
     results = {}
     rows = []
+    strain_rows = []
     cs = cases(quick)
     for case in cs:
-        progress(f'[part1] {case.label}: full model')
+        runs = results[case.key] = {}
+
+        def keep(key, label, r, ref=None, note=''):
+            runs[key] = r
+            write_csv(out / 'csv' / f'{case.key}__{key}.csv', r)
+            if ref is not None:
+                rows.append(_row(case, key, label, r.description, r, ref, note))
+
+        progress(f'[part1] {case.label}: reference (full model, dt {REFERENCE_DT:g} s)')
+        ref = run(case, dt=REFERENCE_DT)
+        check = run(case, dt=2.0 * REFERENCE_DT)
+        keep('reference', f'full model, reference (dt {REFERENCE_DT:g} s)', ref)
+        estimate = _richardson_row(case, ref, check)
+        rows.append(estimate)
+        progress(f'[part1] {case.label}: full model, dt {SAMPLE_DT:g} s')
         full = run(case)
-        write_csv(out / 'csv' / f'{case.key}__full.csv', full)
-        results[case.key] = {'full': full}
-        rows.append(_row(case, 'full', 'full model', full.description, full, full))
+        keep('full', f"full model, dt {full.dt:g} s (the report's)", full, ref)
+        progress(f'[part1] {case.label}: full model at its converged dt')
+        conv, dt = _converged(case, (), ref)
+        keep('full_converged', f'full model, dt {dt:g} s (converged to {_p(DT_TOL)})', conv,
+             ref)
         for b in BASES:
+            if b.converged and not case.converged_mesh:
+                continue
             progress(f'[part1] {case.label}: {b.label}')
-            r = run(case, b.overrides)
-            results[case.key][b.key] = r
-            write_csv(out / 'csv' / f'{case.key}__{b.key}.csv', r)
-            rows.append(_row(case, b.key, b.label, r.description, r, full))
+            if b.converged:
+                finest = run(case, b.overrides, dt=DT_LADDER[-1])
+                r, dt = _converged(case, b.overrides, finest)
+                keep(b.key, f'{b.label}, dt {dt:g} s', r, ref,
+                     f'converged in dt to {_p(DT_TOL)} (against its run at '
+                     f'{DT_LADDER[-1]:g} s)')
+            else:
+                r = run(case, b.overrides)
+                keep(b.key, b.label, r, ref)
+        if case.converged_mesh:
+            dt = runs['strain'].dt
+            for counts in STRAIN_MODES:
+                progress(f'[part1] {case.label}: strain modes {counts}, dt {dt:g} s')
+                r = run(case, _strain_overrides(counts), dt=dt)
+                rms, _, _, strict = compare(ref, r, case.duration)
+                strain_rows.append({'case': case.key, 'bending': counts[0],
+                                    'axial': counts[1], 'shear': counts[2], 'dt_s': dt,
+                                    'rms_error_rel_peak': rms, 'rms_error_rel_rms': strict,
+                                    'ms_per_step': r.ms_per_step, 'failure': r.failure})
+    _costs(rows)
     for figure, (name, title) in FIGURES.items():
         _figure(out / name, title, cs, results, figure)
-    with open(out / 'part1.csv', 'w', newline='') as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    _write_rows(out / 'part1.csv', rows)
+    if strain_rows:
+        _write_rows(out / 'strain_modes.csv', strain_rows)
+        _strain_figure(out / STRAIN_FIGURE, cs, strain_rows)
     findings = check_findings(rows, cs)
-    (out / 'part1.md').write_text(markdown(rows, findings, cs, quick))
+    (out / 'part1.md').write_text(markdown(rows, findings, cs, quick, strain_rows))
     return rows, findings
 
 
-def _row(case, key, label, description, r, full):
-    """Return the table row of one run."""
-    rms, t_10, peak = compare(full, r, case.duration)
-    size = _size(description)
+def _strain_overrides(counts):
+    """Return the overrides of the strain model with ``(bending, axial, shear)`` modes."""
+    b, a, sh = counts
+    return ('reduced.method=strain',
+            f'reduced.strain_modes={{bending: {b}, axial: {a}, shear: {sh}}}')
+
+
+def _write_rows(path, rows):
+    with open(path, 'w', newline='') as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _converged(case, overrides, target):
+    """Return ``(run, dt)``: the coarsest step of ``DT_LADDER`` within ``DT_TOL`` of ``target``.
+
+    ``target``: the reference (full model) or the model's own run at the finest step. The
+    finest step is returned if none is within (its row then shows its error).
+    """
+    for dt in DT_LADDER:
+        if dt == target.dt:
+            return target, dt
+        r = run(case, overrides, dt=dt)
+        if not r.failure and compare(target, r, case.duration)[3] <= DT_TOL:
+            return r, dt
+    return r, dt
+
+
+def _richardson_row(case, ref, check):
+    """Return the reference's row: its error estimated from its run at twice its step.
+
+    Second order: the error of the reference is about a third of its difference to the
+    run at twice the step.
+    """
+    rms, _, peak, strict = compare(ref, check, case.duration)
+    row = _row(case, 'reference', f'full model, reference (dt {ref.dt:g} s)', ref.description,
+               ref, ref, f'error estimated as 1/3 of its difference to the run at '
+               f'{check.dt:g} s')
+    row.update(rms_error_rel_peak=rms / 3.0, rms_error_rel_rms=strict / 3.0)
+    return row
+
+
+def _row(case, key, label, description, r, ref, note=''):
+    """Return the table row of one run (errors against ``ref``, the reference)."""
+    rms, t_10, peak, strict = compare(ref, r, case.duration)
+    size = _size(description) if key not in ('full', 'full_converged', 'reference') else ''
     return {'case': case.key, 'case_label': case.label, 'basis': key, 'label': label,
-            'size': size, 'rms_error_rel_peak': rms, 't_error_10pct_s': t_10,
+            'size': size, 'dt_s': r.dt, 'rms_error_rel_peak': rms,
+            'rms_error_rel_rms': strict, 't_error_10pct_s': t_10,
             'full_peak_m': peak, 'ms_per_step': r.ms_per_step,
-            'cost_rel_full': r.ms_per_step / full.ms_per_step if full.ms_per_step else math.nan,
-            'failure': r.failure, 'description': description}
+            'ms_per_sim_s': r.ms_per_second, 'cost_rel_full': math.nan,
+            'cost_rel_converged': math.nan, 'failure': r.failure, 'note': note,
+            'description': description}
+
+
+def _costs(rows):
+    """Fill every row's costs per simulated second relative to the full model's rows."""
+    for r in rows:
+        full = _get(rows, r['case'], 'full')
+        conv = _get(rows, r['case'], 'full_converged')
+        r['cost_rel_full'] = r['ms_per_sim_s'] / full['ms_per_sim_s']
+        r['cost_rel_converged'] = r['ms_per_sim_s'] / conv['ms_per_sim_s']
 
 
 def _size(description):
@@ -498,6 +692,10 @@ def _size(description):
         if word.isdigit():
             return int(word)
     return ''
+
+
+FULL_ROWS = ('reference', 'full', 'full_converged')
+"""The full model's rows of a case (the others are reduced models)."""
 
 
 def _get(rows, case, basis):
@@ -530,26 +728,26 @@ def check_findings(rows, cs):
 
     def more(key, T):
         a, b = _get(rows, key, 'modes5'), _get(rows, key, 'modes9')
-        return (b['rms_error_rel_peak'] < a['rms_error_rel_peak'],
-                f"RMS error {_p(a['rms_error_rel_peak'])} (5 modes), "
-                f"{_p(b['rms_error_rel_peak'])} (9 modes) (criterion: 9 below 5)")
+        return (b['rms_error_rel_rms'] < a['rms_error_rel_rms'],
+                f"RMS error {_p(a['rms_error_rel_rms'])} (5 modes), "
+                f"{_p(b['rms_error_rel_rms'])} (9 modes) (criterion: 9 below 5)")
     each('2. The more modes in the basis, the better the results.', more)
 
     def updated(key, T):
         c = _get(rows, key, 'modes3_updated')
         a, b = _get(rows, key, 'modes5'), _get(rows, key, 'modes9')
-        best_fixed = min(a['rms_error_rel_peak'], b['rms_error_rel_peak'])
-        return (c['rms_error_rel_peak'] < best_fixed and c['cost_rel_full'] > 1.0,
-                f"RMS error {_p(c['rms_error_rel_peak'])} against {_p(best_fixed)} for the "
-                f"best fixed basis, cost {c['cost_rel_full']:.2f} x the full model's "
-                '(criterion: more accurate than the fixed bases and dearer than the full '
-                'model)')
+        best_fixed = min(a['rms_error_rel_rms'], b['rms_error_rel_rms'])
+        return (c['rms_error_rel_rms'] < best_fixed and c['cost_rel_full'] > 1.0,
+                f"RMS error {_p(c['rms_error_rel_rms'])} against {_p(best_fixed)} for the "
+                f"best fixed basis, cost {c['cost_rel_full']:.2f} x the full model's at the "
+                'same dt (criterion: more accurate than the fixed bases and dearer than the '
+                'full model)')
     each('3. Updating the modes at every step is much better, but costly.', updated)
 
     def derivs(key, T):
         pairs = (('deriv5', 'modes5'), ('deriv9', 'modes9'))
-        ratios = [_get(rows, key, d)['rms_error_rel_peak']
-                  / max(_get(rows, key, m)['rms_error_rel_peak'], 1e-300) for d, m in pairs]
+        ratios = [_get(rows, key, d)['rms_error_rel_rms']
+                  / max(_get(rows, key, m)['rms_error_rel_rms'], 1e-300) for d, m in pairs]
         return (all(0.5 < q < 2.0 for q in ratios),
                 'RMS error with derivatives / with modes only, same size: '
                 + ', '.join(f'{q:.2f}' for q in ratios)
@@ -559,18 +757,19 @@ def check_findings(rows, cs):
          'is the number of vectors.', derivs)
 
     def promising(key, T):
-        reduced = [r for r in rows if r['case'] == key and r['basis'] != 'full']
-        good = [r for r in reduced if r['rms_error_rel_peak'] < 0.01]
-        paying = [r for r in good if r['cost_rel_full'] <= 0.2]
-        best = min(reduced, key=lambda r: r['rms_error_rel_peak'])
-        text = (f"most accurate: {best['label']}, RMS error {_p(best['rms_error_rel_peak'])} "
-                f"at {best['cost_rel_full']:.2f} x the full model's cost")
+        reduced = [r for r in rows if r['case'] == key and r['basis'] not in FULL_ROWS]
+        good = [r for r in reduced if r['rms_error_rel_rms'] < 0.01]
+        paying = [r for r in good if r['cost_rel_converged'] <= 0.2]
+        best = min(reduced, key=lambda r: r['rms_error_rel_rms'])
+        text = (f"most accurate: {best['label']}, RMS error {_p(best['rms_error_rel_rms'])} "
+                f"at {best['cost_rel_converged']:.3f} x the converged full model's cost")
         if good:
-            cheap = min(good, key=lambda r: r['cost_rel_full'])
+            cheap = min(good, key=lambda r: r['cost_rel_converged'])
             text += (f"; cheapest under 1 %: {cheap['label']}, "
-                     f"{_p(cheap['rms_error_rel_peak'])} at {cheap['cost_rel_full']:.2f} x")
+                     f"{_p(cheap['rms_error_rel_rms'])} at {cheap['cost_rel_converged']:.3f} x")
         return (not paying, text + ' (criterion: the finding fails if some reduced model has '
-                'an RMS error below 1 % at a fifth of the cost or less)')
+                'an RMS error below 1 % of the RMS signal at a fifth of the converged full '
+                "model's cost per simulated second or less)")
     each('5. Conclusion: a reduced basis technique is not very promising for this problem.',
          promising)
     return findings
@@ -586,28 +785,48 @@ def _p(value):
     return f'{100.0 * value:.3g} %'
 
 
-def markdown(rows, findings, cs, quick):
+def markdown(rows, findings, cs, quick, strain_rows=()):
     """Return ``part1.md``."""
     lines = ['# Part I study: reduced bases for the hub with a flexible beam', '',
-             f'Scenario `{SCENARIO}` (CASES.md); lateral tip displacement in the hub frame '
-             'against the full model of the same case. Error: RMS over the run relative to '
-             "the full model's peak; t(10 %): when the error first exceeds 10 % of that "
-             "peak; cost: solver time per step relative to the full model's in the same "
-             'run (same dt).' + (' **Quick run (CI size): 1 s per case.**' if quick else ''),
-             '']
+             f'Scenario `{SCENARIO}` (CASES.md); lateral tip displacement in the hub frame, '
+             'sampled every 0.01 s, against the reference: the full model of the same case at '
+             f'dt {REFERENCE_DT:g} s. Errors: the RMS of the tip error over the run relative '
+             "to the reference's peak, and relative to its RMS (the stricter, about twice "
+             'the other); t(10 %): when the error first exceeds 10 % of the peak. Cost: '
+             'solver time per simulated second relative to the full model at the '
+             "report's dt (0.01 s, as the report's bases run) and at its own converged dt "
+             f'(the coarsest of {", ".join(f"{d:g}" for d in DT_LADDER)} s within '
+             f'{_p(DT_TOL)} of the reference, RMS over RMS); the strain model runs at its own '
+             'converged dt, on the cases of 4 or more elements (it models the continuum '
+             'rod).' + (' **Quick run (CI size): 1 s per case.**' if quick else ''), '']
     for c in cs:
         lines += [f'## {c.label}', '',
-                  '| basis | size | RMS error / peak | t(10 %) | ms per step | cost / full '
-                  '| note |', '| --- | --- | --- | --- | --- | --- | --- |']
+                  '| model | size | dt [s] | RMS error / peak | RMS error / RMS | t(10 %) | '
+                  'ms per step | cost / full at 0.01 s | cost / converged full | note |',
+                  '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
         for r in rows:
             if r['case'] != c.key:
                 continue
-            note = r['failure'] or ''
-            if r['basis'] == 'full':
-                note = f"peak {r['full_peak_m']:.4g} m"
-            lines.append(f"| {r['label']} | {r['size']} | {_p(r['rms_error_rel_peak'])} | "
+            note = r['failure'] or r.get('note', '')
+            if r['basis'] == 'reference':
+                note = f"peak {r['full_peak_m']:.4g} m; " + note
+            lines.append(f"| {r['label']} | {r['size']} | {r['dt_s']:g} | "
+                         f"{_p(r['rms_error_rel_peak'])} | {_p(r['rms_error_rel_rms'])} | "
                          f"{_t(r['t_error_10pct_s'])} | {r['ms_per_step']:.3f} | "
-                         f"{r['cost_rel_full']:.2f} | {note} |")
+                         f"{r['cost_rel_full']:.3f} | {r['cost_rel_converged']:.3f} | "
+                         f'{note} |')
+        lines.append('')
+    if strain_rows:
+        lines += ['## The strain model: convergence in the number of strain modes', '',
+                  'RMS tip error over the RMS signal against the reference, each basis at the '
+                  "default basis's converged dt.", '',
+                  '| case | bending | axial | shear | dt [s] | RMS error / peak | '
+                  'RMS error / RMS | ms per step |', '| --- | --- | --- | --- | --- | --- | '
+                  '--- | --- |']
+        for r in strain_rows:
+            lines.append(f"| {r['case']} | {r['bending']} | {r['axial']} | {r['shear']} | "
+                         f"{r['dt_s']:g} | {_p(r['rms_error_rel_peak'])} | "
+                         f"{_p(r['rms_error_rel_rms'])} | {r['ms_per_step']:.3f} |")
         lines.append('')
     lines += ["## The report's findings (section 5), checked", '']
     for text, verdicts in findings:
@@ -621,8 +840,9 @@ def markdown(rows, findings, cs, quick):
 
 def read_rows(path):
     """Return the rows of a ``part1.csv`` (numbers as floats), e.g. to redo ``part1.md``."""
-    numeric = ('rms_error_rel_peak', 't_error_10pct_s', 'full_peak_m', 'ms_per_step',
-               'cost_rel_full')
+    numeric = ('dt_s', 'rms_error_rel_peak', 'rms_error_rel_rms', 't_error_10pct_s',
+               'full_peak_m', 'ms_per_step', 'ms_per_sim_s', 'cost_rel_full',
+               'cost_rel_converged')
     with open(path, newline='') as f:
         rows = list(csv.DictReader(f))
     for r in rows:

@@ -8,7 +8,7 @@ the kernels and caches them (``flex_deploy_sim.jit``); ``warm_up`` pays that onc
 
 It runs two steps of each configuration in ``WORKLOADS`` (what the node and the batch
 command compile: the full model with both schemes and both element tangents, rigid bars, an
-orbit, the node's modal outputs, the floating and the projected reduced models, and a tree
+orbit, the node's modal outputs, the floating, projected and strain reduced models, and a tree
 with several arms on the hub, whose bordered-band step is a specialisation of its own) and
 prints the time each took and how many functions it compiled. Idempotent: on a warm cache it
 compiles nothing and takes a few seconds (the scenarios' set-up and the steps). Exit code
@@ -38,6 +38,7 @@ WORKLOADS = (
     ('floating reduced model', 'part1_hub_beam',
      ('reduced.method=floating', 'reduced.n_modes=3'), False),
     ('projected reduced model', 'part1_hub_beam', ('reduced.method=projected',), False),
+    ('strain-coordinate reduced model', 'part1_hub_beam', ('reduced.method=strain',), False),
     ('several arms on the hub (the bordered-band step)', 'wings_late', (), True),
     ('driven hinges (their angles in the border)', 'spring_latch', (), False),
 )
