@@ -239,8 +239,9 @@ class StrainCoordinates:
             coordinates [-]. v: their rates; p: the momenta ``M(x) v`` [kg m^2/s];
             a: accelerations (the end of the last step: its mean rate extrapolated);
             a_mid: the last step's mean rate of ``v`` (at ``t_mid`` [s]).
-        vms, vms_prev: the mean rates of the last step's substeps (n_sub, n) and of the
-            step before (None when unknown), for the predictor; dt: the last step [s].
+        vms: the mean rates of the last steps' substeps, newest first (a tuple of up to
+            three (n_sub, n) arrays, all of steps of ``dt``), for the predictor; dt: the
+            last step [s].
     """
 
     x: np.ndarray
@@ -249,8 +250,7 @@ class StrainCoordinates:
     a: np.ndarray
     a_mid: np.ndarray
     t_mid: float
-    vms: object = None
-    vms_prev: object = None
+    vms: tuple = ()
     dt: float = 0.0
 
 
@@ -544,8 +544,11 @@ class StrainStepper:
         """One attempt of a step of ``dt``: ``(state or None, iterations, history, reason)``."""
         c = s0.reduced
         w = self._weights
-        if c.vms is not None and c.vms_prev is not None and c.dt == dt:
-            guesses = 2.0 * c.vms - c.vms_prev
+        history = c.vms if c.dt == dt else ()
+        if len(history) == 3:               # the quadratic through the last three steps
+            guesses = 3.0 * (history[0] - history[1]) + history[2]
+        elif len(history) == 2:
+            guesses = 2.0 * history[0] - history[1]
         else:
             ends = np.concatenate([[0.0], np.cumsum(w)])
             guesses = c.v + (0.5 * (ends[:-1] + ends[1:]) * dt)[:, None] * c.a
@@ -566,8 +569,8 @@ class StrainStepper:
         if not ok:
             self._cache = None
             return None, int(it), hist, REASONS[code].format(self._max_it)
-        coords = StrainCoordinates(x1, v1, p1, a1, a_mid, t_mid, guesses,
-                                   c.vms if c.dt == dt else None, float(dt))
+        coords = StrainCoordinates(x1, v1, p1, a1, a_mid, t_mid, (guesses,) + history[:2],
+                                   float(dt))
         s = self._state(s0.t + dt, coords, nodes, strains, s0.step_index + 1, dt,
                         (s0.dt_last, s0.a, s0.A))
         return s, int(it), hist, ''
