@@ -172,12 +172,24 @@ def main_job(venv_python, env):
                            '--dpi', '72'], env=env, cwd=ROOT).returncode
 
 
+MAX_TEST_WORKERS = 2
+"""The test suite's processes at most (``run_tests``): the node tests pace against wall time."""
+
+
 def run_tests(venv_python, env, extra):
     """Run pytest (on ``test/`` unless ``extra`` names test paths); return its exit code."""
     extra = list(extra)
     names_paths = any(not arg.startswith('-') and (ROOT / arg.split('::')[0]).exists()
                       for arg in extra)
     cmd = [str(venv_python), '-m', 'pytest', '-q'] + ([] if names_paths else ['test']) + extra
+    if not names_paths and not any(arg.startswith(('-n', '--numprocesses')) or 'xdist' in arg
+                                   for arg in extra):
+        # The whole suite on every core (pytest-xdist), a test file per worker at a time:
+        # a file's module fixtures stay in one process, and test/domains.py keeps the
+        # workers' ROS domains apart.
+        workers = min(os.cpu_count() or 1, MAX_TEST_WORKERS)
+        if workers > 1:
+            cmd += ['-n', str(workers), '--dist', 'loadfile']
     say('$ ' + ' '.join(cmd))
     return subprocess.run(cmd, env=env, cwd=ROOT).returncode
 

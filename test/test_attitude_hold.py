@@ -15,8 +15,8 @@ so the loop has exactly one sample of delay and the run is deterministic. The ch
 """
 
 import math
-import os
 
+from domains import domain_id
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -31,7 +31,7 @@ from flex_deploy_sim.ros.attitude_hold import AttitudeHold
 from flex_deploy_sim.simulation import Simulation
 from flex_deploy_sim.studies import hold
 
-DOMAIN_ID = os.getpid() % 3            # 0..2: apart from the other node tests' domains
+DOMAIN_ID = domain_id(0, 3)            # 0..2: apart from the other node tests' domains
 QUICK = ['bars.0.elements=2', 'bars.1.elements=2', 'solver.dt=0.2']
 DT = 0.2
 TIMEOUT = 240.0

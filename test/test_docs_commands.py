@@ -14,11 +14,12 @@ import re
 import subprocess
 import sys
 
+from domains import domain_id
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 BLOCK = re.compile(r'((?:<!-- not run:[^>]*-->\n)?)```bash\n(.*?)```', re.S)
-DOMAIN_ID = 10 + os.getpid() % 3
+DOMAIN_ID = domain_id(10, 3)
 ALLOWED_REASONS = ('needs a real ROS 2 Jazzy install', 'the test suite itself',
                    'test/test_docs_commands.py')
 

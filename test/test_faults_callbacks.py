@@ -12,9 +12,9 @@ parameter, never an unexpected exception.
 """
 
 import math
-import os
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from domains import domain_id
 from geometry_msgs.msg import WrenchStamped
 import pytest
 import rclpy
@@ -34,7 +34,7 @@ from flex_deploy_sim.ros.node_parameters import NodeConfigError
 from flex_deploy_sim.ros.sim_node import SimNode
 
 # Domains 100..101: apart from the other node test modules' (0..96).
-DOMAIN_ID = 100 + os.getpid() % 2
+DOMAIN_ID = domain_id(100, 2)
 TIMEOUT = 60.0
 SMALL = ['bars[0].elements=1', 'bars[1].elements=1', 'solver.dt=0.5']
 LEVELS = {DiagnosticStatus.OK: 'ok', DiagnosticStatus.WARN: 'warn',

@@ -8,14 +8,14 @@ together (a module fixture) on a domain of their own.
 """
 
 from concurrent.futures import ThreadPoolExecutor
-import os
 import sys
 
+from domains import domain_id
 from fault_harness import child_env, run_cli
 import pytest
 
 # Domains 230..231: apart from the other node test modules'.
-DOMAIN_ID = 230 + os.getpid() % 2
+DOMAIN_ID = domain_id(230, 2)
 MIXED = 'the ROS arguments are invalid'
 TYPE = 'expecting type'
 

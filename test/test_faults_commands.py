@@ -21,6 +21,7 @@ import threading
 import time
 import tracemalloc
 
+from domains import domain_id
 import numpy as np
 import pytest
 import rclpy
@@ -39,7 +40,7 @@ from flex_deploy_sim.ros.node_commands import CommandIntake, STATS_KEYS
 from flex_deploy_sim.ros.sim_node import SimNode
 from flex_deploy_sim.scenario.schedules import Hold
 
-DOMAIN_ID = 53 + os.getpid() % 4          # 53..56: apart from the other node tests' domains
+DOMAIN_ID = domain_id(53, 4)          # 53..56: apart from the other node tests' domains
 NS = f'/faults_commands_{os.getpid()}'
 HINGE = 'bar2_hinge'
 SMALL = ['bars[0].elements=1', 'bars[1].elements=1', 'solver.dt=0.5', 'duration=30']

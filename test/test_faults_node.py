@@ -25,6 +25,7 @@ import subprocess
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from domains import domain_id
 from fault_harness import child_env, file_size_limit, Finished, run_cli
 from mcap.reader import make_reader
 import pytest
@@ -47,7 +48,7 @@ from flex_deploy_sim.ros.node_parameters import NodeConfigError
 from flex_deploy_sim.ros.sim_node import SimNode
 
 # Domains 3..9: the node test modules own 10..99 and up (test_node.py, test_node_process.py).
-DOMAIN_ID = 3 + os.getpid() % 7
+DOMAIN_ID = domain_id(3, 7)
 TIMEOUT = 60.0
 DT = 0.5
 DT_NS = 500_000_000

@@ -18,6 +18,7 @@ from pathlib import Path
 import re
 import sys
 
+from domains import domain_id
 from fault_harness import child_env, ROOT, run_cli
 import numpy as np
 import pytest
@@ -88,7 +89,7 @@ def ran():
     pool = ThreadPoolExecutor(max_workers=3)
     futures = {name: pool.submit(run_cli, [a.format(work=WORK) for a in args])
                for name, args in RUNS.items()}
-    env = child_env(ROS_DOMAIN_ID=str(100 + os.getpid() % 30))   # apart from the node tests
+    env = child_env(ROS_DOMAIN_ID=str(domain_id(100, 30)))   # apart from the node tests
     futures['node'] = pool.submit(run_cli, None, argv=NODE_ARGV, env=env)
     yield {name: f.result for name, f in futures.items()}
     pool.shutdown(wait=True)

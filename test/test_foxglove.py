@@ -22,6 +22,7 @@ import socket
 import struct
 import threading
 
+from domains import domain_id
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 import pytest
@@ -38,7 +39,7 @@ from flex_deploy_sim.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parent.parent
 LAYOUT = ROOT / 'config' / 'foxglove' / 'flex_deploy_sim.foxglove.json'
-DOMAIN_ID = 97 + os.getpid() % 3
+DOMAIN_ID = domain_id(97, 3)
 TIMEOUT = 30.0          # deadline of every wait [wall s]
 SMALL = ['bars[0].elements=1', 'bars[1].elements=1', 'solver.dt=0.5', 'duration=120']
 DT = 0.5

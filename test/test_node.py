@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 
+from domains import domain_id
 from mcap.reader import make_reader
 import numpy as np
 import pytest
@@ -34,7 +35,7 @@ from flex_deploy_sim.studies import batch
 
 ROOT = Path(__file__).resolve().parent.parent
 # Domains 10..99 belong to the node tests (the recorder/replay tests use 100 and up).
-DOMAIN_ID = 10 + 3 + os.getpid() % 40
+DOMAIN_ID = domain_id(13, 40)
 SCENARIO = 'case1_2bar_L1_iratio5'
 #: RIHS01 hash of tf2_msgs/msg/TFMessage on Jazzy (``ros2 topic info --verbose /tf``).
 TF_HASH = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'

@@ -8,8 +8,8 @@ re-simulates to the same hinge angles (1e-12 rad); the latch of ``spring_latch``
 efforts for a hinge without a motor are rejected with the reason while the run goes on.
 """
 
-import os
 
+from domains import domain_id
 import pytest
 import rclpy
 from rclpy.serialization import deserialize_message
@@ -20,7 +20,7 @@ import test_node as tn
 from flex_deploy_sim.recording.recorder import read_messages
 from flex_deploy_sim.ros import outputs
 
-DOMAIN_ID = 140 + os.getpid() % 3        # 140..142: apart from the other node tests' domains
+DOMAIN_ID = domain_id(140, 3)        # 140..142: apart from the other node tests' domains
 RIGID = ['model=rigid', 'bars[0].elements=1', 'bars[1].elements=1']
 # The motor free of its own profile, its limits far away (the controller's torque acts).
 MOTOR = RIGID + ['bars[1].connection.drive.motor.scale=0',

@@ -9,6 +9,7 @@ a node with the same values. The descriptors must advertise the ranges the node 
 
 import math
 
+from domains import domain_id
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters
 import rclpy
@@ -19,7 +20,7 @@ import yaml
 from flex_deploy_sim.ros import node_parameters
 from flex_deploy_sim.ros import sim_node
 
-DOMAIN_ID = 232                     # the last free domain: apart from the other node tests
+DOMAIN_ID = domain_id(231, 2)     # the last two domains: apart from the other node tests
 TIMEOUT = 30.0
 SMALL = ['bars.0.elements=1', 'bars.1.elements=1', 'solver.dt=0.1']
 

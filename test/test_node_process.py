@@ -7,11 +7,11 @@ for ``/clock`` and ``~/joint_states`` with a timeout that allows for discovery a
 first-start compilation of the kernels. SIGINT must end it with exit code 0.
 """
 
-import os
 import signal
 import subprocess
 import time
 
+from domains import domain_id
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 
 from test_package import _ros2_run_resolve, _run_env, colcon_build, PKG
 
-DOMAIN_ID = 10 + 47 + os.getpid() % 40       # 57..96: apart from test_node.py's 13..52
+DOMAIN_ID = domain_id(57, 40)       # 57..96: apart from test_node.py's 13..52
 # Discovery across processes takes up to 20 s; and the first start of a freshly installed copy
 # compiles the numba kernels into its own cache (50 s to 80 s on the project's machine,
 # docs/performance.md).

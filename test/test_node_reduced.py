@@ -12,8 +12,8 @@ skipped while it cannot be imported. A private context and domain per test, as i
 ``test_node.py``; the pumping waits on conditions with a generous deadline.
 """
 
-import os
 
+from domains import domain_id
 import numpy as np
 import pytest
 import rclpy
@@ -29,7 +29,7 @@ from flex_deploy_sim.simulation import Simulation
 
 # Domains 200..231 belong to this module (test_node 13..52, test_node_process 57..96,
 # test_replay 100..199).
-DOMAIN_ID = 200 + os.getpid() % 32
+DOMAIN_ID = domain_id(200, 32)
 SCENARIO = 'case1_2bar_L1_iratio5'
 SMALL = ['bars[0].elements=1', 'bars[1].elements=1', 'solver.dt=0.5', 'duration=30']
 DT = 0.5

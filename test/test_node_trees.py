@@ -7,8 +7,8 @@ batch command's; a recorded run with a command re-simulates to the same hub angl
 (1e-12 rad).
 """
 
-import os
 
+from domains import domain_id
 import numpy as np
 import pytest
 from ros_harness import RosEnv
@@ -18,7 +18,7 @@ from flex_deploy_sim.recording.recorder import read_messages
 from flex_deploy_sim.ros import outputs
 from flex_deploy_sim.studies import batch
 
-DOMAIN_ID = 10 + os.getpid() % 3         # 10..12: apart from the other node tests' domains
+DOMAIN_ID = domain_id(10, 3)         # 10..12: apart from the other node tests' domains
 BOOMS = ['duration=10'] + [f'bars[{k}].elements=1' for k in range(8)] + ['solver.dt=0.5']
 WINGS = ['duration=20'] + [f'bars[{k}].elements=1' for k in range(4)] + ['solver.dt=0.5']
 

@@ -36,8 +36,8 @@ ROS_PACKAGES = {'ament_flake8', 'rclpy', 'builtin_interfaces', 'rcl_interfaces',
                 'sensor_msgs', 'nav_msgs', 'trajectory_msgs', 'visualization_msgs',
                 'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs', 'ament_index_python',
                 'launch', 'launch_ros', 'tf2_msgs'}
-LOCAL = {'flex_deploy_sim', 'references', 'ros_harness', 'fault_harness', 'test_package',
-         'recording_samples', 'test_node',
+LOCAL = {'flex_deploy_sim', 'references', 'ros_harness', 'domains', 'fault_harness',
+         'test_package', 'recording_samples', 'test_node',
          'conftest'}
 
 

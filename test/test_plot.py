@@ -10,9 +10,9 @@ written and opened with PIL. Bad input prints one ``error:`` line and exits 1.
 """
 
 import csv
-import os
 import time
 
+from domains import domain_id
 from matplotlib.lines import Line2D
 import numpy as np
 from PIL import Image
@@ -33,7 +33,7 @@ SCENARIO = 'case1_2bar_L1_iratio5'
 SMALL = ['bars[0].elements=1', 'bars[1].elements=1', 'solver.dt=0.5', 'duration=30']
 # Domains 97..99: apart from test_node (13..52), test_node_process (57..96), test_replay
 # (100..199) and test_node_reduced (200..231).
-DOMAIN_ID = 97 + os.getpid() % 3
+DOMAIN_ID = domain_id(97, 3)
 TIMEOUT = 60.0          # deadline of the node run [wall s]
 N_PANELS = len(plot.PANELS)
 # Agreement of a curve an MCAP panel derives with the CSV column of the same run: float64

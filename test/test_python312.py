@@ -30,6 +30,7 @@ import subprocess
 import sys
 import time
 
+from domains import domain_id
 import numpy as np
 import pytest
 
@@ -51,7 +52,7 @@ BINARY_ONLY = 'numpy,scipy,numba,llvmlite,ruckig,pyyaml'
 INSTALL_TIMEOUT = 1200
 BUILD_TIMEOUT = 600
 RUN_TIMEOUT = 300
-DOMAIN_ID = 97 + os.getpid() % 40       # 97..136: apart from the other node tests' domains
+DOMAIN_ID = domain_id(97, 40)       # 97..136: apart from the other node tests' domains
 DISCOVERY_TIMEOUT = 120.0
 
 STEP_SCRIPT = """

@@ -12,6 +12,7 @@ The scenario is Case 1 cut down to one element per bar and ``dt = 0.5 s``.
 import os
 import shutil
 
+from domains import domain_id
 import pytest
 from rclpy.parameter import Parameter
 from ros_harness import last_status, RosEnv
@@ -22,7 +23,7 @@ from flex_deploy_sim.ros.node_parameters import NodeConfigError
 from flex_deploy_sim.ros.sim_node import SimNode
 
 # Domains 200..229 (test_replay takes 100..199, the other node tests below 100).
-DOMAIN_ID = 200 + os.getpid() % 30
+DOMAIN_ID = domain_id(200, 30)
 TIMEOUT = 60.0
 SMALL = ['bars[0].elements=1', 'bars[1].elements=1', 'solver.dt=0.5']
 

@@ -1,9 +1,9 @@
 """Launch-free tests of ``replay``: republish a recording to a subscriber in the same process."""
 
-import os
 import re
 
 from builtin_interfaces.msg import Time
+from domains import domain_id
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -20,7 +20,7 @@ from flex_deploy_sim.ros import replay
 N_MESSAGES = 50
 SPACING_NS = 20_000_000  # 20 ms of recorded (sim) time between samples
 T0_NS = 3_000_000_000
-DOMAIN_ID = os.getpid() % 100 + 100
+DOMAIN_ID = domain_id(100, 100)
 
 
 def _stamp(t_ns):

@@ -25,6 +25,7 @@ import subprocess
 import sys
 import threading
 
+from domains import domain_id
 from fault_harness import child_env
 from geometry_msgs.msg import WrenchStamped
 from mcap.reader import make_reader
@@ -40,7 +41,7 @@ from std_msgs.msg import String
 from flex_deploy_sim.recording.recorder import McapRecorder
 
 # Domains 98..99: apart from the other node test modules' (0..96, 100..101).
-DOMAIN_ID = 98 + os.getpid() % 2
+DOMAIN_ID = domain_id(98, 2)
 EXIT_BOUND = 20.0
 READY_TIMEOUT = 120.0
 SMALL = '[bars.0.elements=1,bars.1.elements=1,solver.dt=0.5'

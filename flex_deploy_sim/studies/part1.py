@@ -1,15 +1,26 @@
-"""``study part1``: the seed report's Part I study (Figs. 2 and 3) and the floating frame.
+"""``study part1``: the seed report's Part I study (Figs. 2 and 3), the floating frame, strains.
 
 The problem is the bundled ``part1_hub_beam`` (CASES.md: hub and 36 m beam, hub moment
 ``M0 sin(w0 t)``, ``w0`` the first bending frequency, dt = 0.01 s, 10 s). Each case (a load
-level and a mesh) runs the full model and every basis of ``BASES`` in the same process, one
-after the other, and compares the lateral tip displacement (``Observation.tip_deflection``,
-in the hub frame) with the full model's:
+level and a mesh) runs, in the same process, one after the other:
 
-- RMS error over the run, relative to the full model's peak ``max |tip|``;
-- the time at which the error first exceeds 10 % of that peak;
-- the solver's cost per step (``Simulation.advance`` only) relative to the full model's in
-  the same case (the same dt, so the same ratio per simulated second).
+- the reference: the full model at ``REFERENCE_DT`` (1/32 of the report's step), and again
+  at twice that step, for the reference's own error (a third of the difference: second
+  order);
+- the full model at the report's dt, and at its converged dt: the coarsest of ``DT_LADDER``
+  within ``DT_TOL`` (0.1 %) of the reference;
+- every basis of ``BASES``: the report's and the floating-frame ones at the report's dt; the
+  strain model (``converged``) on the cases of 4 or more elements, at the coarsest step of
+  the ladder within 0.1 % of its own run at the finest;
+- the strain model's convergence in the number of modes (``STRAIN_MODES``), at the default
+  basis's converged dt.
+
+Every run is compared with the reference on the lateral tip displacement
+(``Observation.tip_deflection``, in the hub frame, sampled every 0.01 s): the RMS error over
+the run relative to the reference's peak ``max |tip|`` and relative to its RMS (the
+stricter measure, about twice the other); the time at which the error first exceeds 10 % of
+the peak; the solver's cost per simulated second (``Simulation.advance``, CPU time) relative to
+the full model's at the report's dt and at its converged dt.
 
 The report's M0 (1e6 N m) drives the beam at resonance (about 19 m of tip deflection within
 10 s) where its 2-element mesh is far from converged, so the study also runs M0/10 and
@@ -17,11 +28,12 @@ M0/100 and a converged mesh (16 elements). A run whose step fails is kept up to 
 and the table says when it failed.
 
 Outputs in ``--out`` (default ``study_part1``): ``fig2_modes.png``, ``fig3_derivatives.png``,
-``fig4_beyond.png`` (per case: the tip displacement of the full model and of the best bases,
-and the error of every body-axes and floating basis), ``csv/<case>__<basis>.csv`` (t, tip
-deflection, hub angle), ``part1.csv`` (the table) and ``part1.md`` (the table and the
-report's findings checked against the numbers). ``redraw_figures(out)`` redraws the
-figures from the CSVs of a study without running it.
+``fig4_beyond.png`` (per case: the tip displacement of the reference and of the best bases,
+and the error of every body-axes, floating and strain model), ``fig5_strain_modes.png``
+(the strain model's error against the number of bending modes), ``csv/<case>__<run>.csv``
+(t, tip deflection, hub angle), ``part1.csv`` (the table), ``strain_modes.csv`` and
+``part1.md`` (the tables and the report's findings checked against the numbers).
+``redraw_figures(out)`` redraws the figures from the CSVs of a study without running it.
 """
 
 import csv
@@ -130,8 +142,8 @@ FIGURES = {
     'fig2': ('fig2_modes.png', 'Fig. 2: modal bases (seed Part I section 4.1)'),
     'fig3': ('fig3_derivatives.png',
              'Fig. 3: modes and modal derivatives (seed Part I section 4.2)'),
-    'fig4': ('fig4_beyond.png', 'Beyond the report: the bases in body axes, and the '
-             'floating-frame modal model'),
+    'fig4': ('fig4_beyond.png', 'Beyond the report: the bases in body axes, the '
+             'floating-frame modal model and the strain-coordinate rod'),
 }
 
 
@@ -193,8 +205,9 @@ def run(case, overrides=(), dt=None):
 
     ``dt``: the step [s] (default the scenario's, 0.01 s); the history is sampled every
     0.01 s whatever the step, so that runs compare sample by sample. Only
-    ``Simulation.advance`` is timed. A failed step ends the run; the history up to it is
-    kept and ``failure`` says what happened.
+    ``Simulation.advance`` is timed, in the process's CPU time (``time.process_time``: the
+    machine is shared, and every step here is single-threaded). A failed step ends the run;
+    the history up to it is kept and ``failure`` says what happened.
     """
     extra = [] if dt is None else [f'solver.dt={dt!r}']
     sim = Simulation(SCENARIO, list(case.overrides()) + list(overrides) + extra)
@@ -205,13 +218,13 @@ def run(case, overrides=(), dt=None):
     failure = ''
     end = sim.scenario.duration
     while sim.t < end - 1e-9 * sim.dt:
-        start = time.perf_counter()
+        start = time.process_time()
         try:
             sim.advance()
         except FlexDeployError as exc:
             failure = f'failed at t = {sim.t:.2f} s: {exc}'.split(';')[0]
             break
-        spent += time.perf_counter() - start
+        spent += time.process_time() - start
         steps += 1
         if steps % every:
             continue
@@ -263,7 +276,7 @@ def write_csv(path, r):
 
 BEYOND = {
     'strain': ('strain coordinates, 6 + 2 + 4 strain modes', 'strain 12', '#CC79A7', '-',
-               2.2),
+               1.3),
     'floating3': ('floating frame, 3 clamped modes, cubic', 'floating 3 cubic', '#0072B2',
                   '-', 1.8),
     'floating3_linear': ('floating frame, 3 clamped modes, linear', 'floating 3 linear',
@@ -855,11 +868,12 @@ def read_rows(path):
 def add_parser(study_subparsers):
     """Register ``study part1``."""
     p = study_subparsers.add_parser('part1', help="the seed report's Part I study (reduced "
-                                    'bases, Figs. 2 and 3) and the floating-frame model')
+                                    'bases, Figs. 2 and 3), the floating-frame and the '
+                                    'strain-coordinate models, against a converged reference')
     p.add_argument('--out', default='study_part1', help='output folder (default %(default)s)')
     p.add_argument('--quick', action='store_true',
                    help="CI size: two cases of 1 s (the report's mesh at M0; M0/10 on 4 "
                         'elements)')
     p.set_defaults(func=study_command(
-        'part1', study, 'part1.md, part1.csv, fig2_modes.png, fig3_derivatives.png, '
-        'fig4_beyond.png and csv/'))
+        'part1', study, 'part1.md, part1.csv, strain_modes.csv, fig2_modes.png, '
+        'fig3_derivatives.png, fig4_beyond.png, fig5_strain_modes.png and csv/'))
