@@ -39,8 +39,13 @@ ONE_MODE = ['reduced.method=strain', 'reduced.strain_basis=legendre',
     (0.5 * math.pi * EI / L, (2.0 * L / math.pi, 2.0 * L / math.pi)),
 ])
 def test_a_tip_moment_bends_one_curvature_mode_into_the_circle(moment, tip):
-    """Tip and every FE node on the circle of radius EI / M, to 1e-12 L (round-off)."""
-    sim = Simulation(SCENARIO, ONE_MODE + ['bars.0.elements=8'])
+    """Tip and every FE node on the circle of radius EI / M, to 1e-12 L (round-off).
+
+    On 8 quadrature segments of 8 points (the tip is exact on any: a Gauss rule; the nodes
+    between Gauss points take the running integral of the segment's interpolant, 2e-9 L off
+    on the default 3 segments for the full circle).
+    """
+    sim = Simulation(SCENARIO, ONE_MODE + ['bars.0.elements=8', 'reduced.segments=8'])
     st = sim.stepper
     x, r_tip = st.static_tip_moment(moment)
     assert x[1] == pytest.approx(moment * L / EI, rel=1e-14)      # q = kappa L
@@ -244,3 +249,23 @@ def test_the_batch_run_describes_the_model_and_its_coordinates():
     assert '6 bending' in text and '2 axial' in text and '4 shear' in text
     sim.advance()
     assert sim.reduced_coordinates().shape == (12,)
+
+
+def test_a_full_model_state_is_taken_over_by_the_fit():
+    """``from_state``: a full model's state at M0/10 after 1 s, fitted by the rod.
+
+    Node positions to 2e-5 m (measured 6.7e-6 m on a 0.05 m tip deflection, 36 m bar: the
+    16-element FE shape against the rod's modes), velocities to 1e-3 of the largest
+    (measured 1.1e-4), the hub's rate exactly.
+    """
+    ov = ['bars.0.elements=16', 'solver.dt=0.001', 'loads.0.moment=[0.0, 0.0, 1.0e5]']
+    full = Simulation(SCENARIO, ov)
+    while full.t < 1.0 - 1e-9:
+        full.advance()
+    strain = Simulation(SCENARIO, ov + ['reduced.method=strain']).stepper
+    s = strain.from_state(full.state)
+    np.testing.assert_allclose(s.x, full.state.x, atol=2e-5)
+    np.testing.assert_allclose(s.v, full.state.v, atol=1e-3 * np.abs(full.state.v).max())
+    np.testing.assert_allclose(s.W[0], full.state.W[0], rtol=1e-12, atol=1e-15)
+    assert s.hub_angle == full.state.hub_angle
+    assert strain.from_state(s) is s

@@ -25,8 +25,9 @@ curvatures of the clamped-free Euler-Bernoulli bending modes, 1 at the root;
 (``q`` dimensionless: radians of root curvature times L, or strains). ``phi`` is linear in
 ``x``; ``r`` is the integral of ``R(phi) t`` by Gauss quadrature on ``segments`` equal
 segments of ``gauss_points`` points, the running integral to each point by the segment's
-Lagrange interpolant (spectral accuracy: with 4 x 8 points the tip of a circle bent by a
-tip moment is exact to 1e-15 of L).
+Lagrange interpolant (spectral accuracy: with the default 3 x 8 points the tip of a circle
+bent by a tip moment is exact to round-off, and a 10 s run at M0 on part1_hub_beam differs
+from one on 8 x 8 points by 3e-10 of the RMS tip signal).
 
 Dynamics. ``T = 1/2 I0 theta_dot^2 + 1/2 int (rho_A |r_dot|^2 + rho_I phi_dot^2) ds`` and
 ``V = 1/2 int (EI kappa^2 + EA eps^2 + kGA gamma^2) ds = 1/2 q.K q`` (K constant: the strains
@@ -303,7 +304,7 @@ class StrainStepper:
             self._weights = np.array([w1, 1.0 - 2.0 * w1, w1])
         else:
             self._weights = np.ones(1)
-        segments = 4 if rs is None else rs.segments
+        segments = 3 if rs is None else rs.segments
         ng = 8 if rs is None else rs.gauss_points
         self.model = model
         self.settings = solver_settings if solver_settings is not None else sc.solver

@@ -559,7 +559,7 @@ class ReducedSettings:
     derivative_step: float
     strain_modes: tuple = DEFAULT_STRAIN_MODES
     strain_basis: str = 'modes'
-    segments: int = 4
+    segments: int = 3
     gauss_points: int = 8
     integrator: str = 'yoshida4'
 
@@ -1286,7 +1286,7 @@ def _reduced(data, source):
         strain_modes=_strain_modes(f.raw('strain_modes', None), f.path('strain_modes'),
                                    source),
         strain_basis=f.enum('strain_basis', STRAIN_BASES, 'modes'),
-        segments=f.int('segments', 4, ge=1, le=64),
+        segments=f.int('segments', 3, ge=1, le=64),
         gauss_points=f.int('gauss_points', 8, ge=2, le=16),
         integrator=f.enum('integrator', STRAIN_INTEGRATORS, 'yoshida4'))
 
