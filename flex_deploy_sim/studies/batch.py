@@ -448,13 +448,17 @@ def _summary(sim, summary, wall, csv_path):
         summary = RunSummary.of_rows(n_hinges, summary)
     cols = csv_header(n_hinges)
     last = dict(zip(cols, summary.last))
+    reduced = sim.scenario.reduced
+    scheme = sim.scenario.solver.scheme if reduced is None else f'reduced.method {reduced.method}'
     lines = [
-        f'scenario {sim.scenario.name} ({sim.scenario.model}, {sim.scenario.solver.scheme}, '
+        f'scenario {sim.scenario.name} ({sim.scenario.model}, {scheme}, '
         f'dt = {sim.dt:g} s): {sim.n_steps} steps to t = {sim.t:g} s in {wall:.2f} s wall '
         f'({sim.t / max(wall, 1e-9):.1f}x real time)',
-        f'  final hub angle {last["hub_angle"]:+.6f} rad; range '
-        f'[{summary.hub_min:+.6f}, {summary.hub_max:+.6f}] rad',
     ]
+    if reduced is not None:
+        lines.append(f'  {sim.basis_description()}')
+    lines.append(f'  final hub angle {last["hub_angle"]:+.6f} rad; range '
+                 f'[{summary.hub_min:+.6f}, {summary.hub_max:+.6f}] rad')
     if summary.tip_finite:
         lines.append(f'  peak |tip deflection| {summary.tip_peak:+.6g} m at '
                      f't = {summary.tip_peak_t:g} s')
