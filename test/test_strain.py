@@ -201,7 +201,9 @@ def test_adding_bending_modes_converges_to_the_full_model():
 
 
 @pytest.mark.parametrize('overrides, key', [
-    (['hub.translation=free'], 'hub.translation'),
+    (['hub.translation=free', 'loads.0.frame=B', 'loads.0.force=[1.0, 0.0, 0.0]'],
+     'loads[0].frame'),
+    (['hub.translation=free', 'loads.0.force=[1.0, 0.0, 1.0]'], 'loads[0].force'),
     (['loads.0.moment=[1.0e5, 0.0, 1.0e6]'], 'loads[0].moment'),
     (['loads.0.target=bar', 'loads.0.bar=0', 'loads.0.node=-1'], 'loads[0].target'),
     (['bars.0.connection.direction=[0.0, 0.6, 0.8]'], 'bars[0].connection.direction'),
@@ -269,3 +271,64 @@ def test_a_full_model_state_is_taken_over_by_the_fit():
     np.testing.assert_allclose(s.W[0], full.state.W[0], rtol=1e-12, atol=1e-15)
     assert s.hub_angle == full.state.hub_angle
     assert strain.from_state(s) is s
+
+
+FREE = ['hub.translation=free', 'bars.0.elements=16']
+
+
+def test_a_free_hub_follows_the_full_model():
+    """``hub.translation: free`` at M0/10 over 1.5 s against the full model (dt 0.000625 s).
+
+    Tip deflection to 2e-4 of the RMS signal (measured 4.5e-5), the hub's position to 1e-5 m
+    on its 0.09 m excursion (measured 1.4e-6 m).
+    """
+    def run(extra, dt):
+        sim = Simulation(SCENARIO, FREE + ['loads.0.moment=[0.0, 0.0, 1.0e5]',
+                                           'duration=1.5', f'solver.dt={dt}'] + extra)
+        tips, hub = [], []
+        k = 0
+        every = int(round(0.05 / dt))
+        while sim.t < 1.5 - 1e-9:
+            sim.advance()
+            k += 1
+            if k % every == 0:
+                tips.append(sim.observe().tip_deflection)
+                hub.append(np.array(sim.state.x[0]))
+        return np.array(tips), np.array(hub)
+
+    ref_tip, ref_hub = run([], 0.000625)
+    tip, hub = run(['reduced.method=strain'], 0.005)
+    assert np.sqrt(np.mean((tip - ref_tip) ** 2) / np.mean(ref_tip ** 2)) < 2e-4
+    assert np.max(np.abs(ref_hub)) > 0.05
+    np.testing.assert_allclose(hub, ref_hub, atol=1e-5)
+
+
+def test_a_free_hub_keeps_both_momenta_and_takes_the_impulse_of_a_force():
+    """A free hub keeps its momenta with no load and takes a force's impulse exactly.
+
+    After a moment pulse, 200 steps: the linear momentum kept to 1e-12 of m v and the angular
+    momentum about the hub's initial centre to 1e-12 of H (measured 3e-14: the discrete
+    Noether invariant of the variational midpoint rule, whose rotation about that point
+    turns the hub's offset and shifts its angle); a constant force in N adds exactly F t to
+    the linear momentum (1e-11).
+    """
+    sim = Simulation(SCENARIO, FREE + ['reduced.method=strain', 'solver.dt=0.005',
+                                       'loads.0.time_function={type: hat, t_peak: 0.2, '
+                                       't_end: 0.4, peak: 0.3}'])
+    while sim.t < 0.5 - 1e-9:
+        sim.advance()
+    st = sim.stepper
+    P0, H0 = st.linear_momentum(sim.state), st.angular_momentum(sim.state)
+    scale = sim.model.total_mass * np.abs(sim.state.v).max()
+    assert scale > 1.0 and abs(H0[2]) > 1.0
+    for _ in range(200):
+        sim.advance()
+        np.testing.assert_allclose(st.linear_momentum(sim.state), P0, atol=1e-12 * scale)
+        np.testing.assert_allclose(st.angular_momentum(sim.state), H0, rtol=1e-12)
+    pushed = Simulation(SCENARIO, FREE + ['reduced.method=strain', 'solver.dt=0.005',
+                                          'loads=[{target: hub, frame: N, force: [300.0, '
+                                          '-200.0, 0.0], time_function: {type: constant}}]'])
+    for _ in range(100):
+        pushed.advance()
+    np.testing.assert_allclose(pushed.stepper.linear_momentum(pushed.state),
+                               np.array([300.0, -200.0, 0.0]) * pushed.t, rtol=1e-11)

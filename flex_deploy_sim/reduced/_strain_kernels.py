@@ -12,9 +12,11 @@ rod's quadrature: ``nseg`` equal segments of ``ng`` Gauss points each (point ``j
 segment's start to each point, ``W`` (ng,) over the whole segment (both scaled to the
 segment's length); ``w`` (n_p,) the points' weights. Per point: ``Kphi`` (n_p, nq), the
 section angle's rows (``phi = theta + Kphi q``), ``Be``, ``Bg`` (n_p, nq) the axial and shear
-strain rows. ``props = [rho_A, rho_I, I0, cx, cy]``: the rod's mass and rotary inertia per
-length [kg/m, kg m], the hub's inertia about the axis [kg m^2], the rod's base in the plane
-at ``theta = 0`` [m]. Plane vectors are ``(x, y)`` in the hub's initial frame; ``S`` turns
+strain rows. ``props = [rho_A, rho_I, I0, cx, cy, m0]``: the rod's mass and rotary inertia
+per length [kg/m, kg m], the hub's inertia about the axis [kg m^2], the rod's base in the
+plane at ``theta = 0`` [m], the hub's mass [kg]. With a free hub the coordinates end with
+the hub's offset in the plane ``h`` (2,) [m] (``x = [theta, q, h]``; ``nq`` is the rows'
+width, ``Kphi.shape[1]``). Plane vectors are ``(x, y)`` in the hub's initial frame; ``S`` turns
 them by +90 degrees.
 """
 
@@ -42,7 +44,7 @@ def _segment(j, x, v, need_D, ng, Kphi, Be, Bg, f, F, g, G, ephi):
     ``G = dg/dx`` (only with ``need_D``), ``ephi = dphi/dx`` of every point.
     """
     n = x.size
-    nq = n - 1
+    nq = Kphi.shape[1]
     for i in range(ng):
         pt = j * ng + i
         phi = x[0]
@@ -61,6 +63,8 @@ def _segment(j, x, v, need_D, ng, Kphi, Be, Bg, f, F, g, G, ephi):
             t2 += Bg[pt, k] * x[k + 1]
             td1 += Be[pt, k] * v[k + 1]
             td2 += Bg[pt, k] * v[k + 1]
+        for k in range(nq + 1, n):
+            ephi[i, k] = 0.0
         c = np.cos(phi)
         s = np.sin(phi)
         fx = c * t1 - s * t2
@@ -75,7 +79,7 @@ def _segment(j, x, v, need_D, ng, Kphi, Be, Bg, f, F, g, G, ephi):
             e = ephi[i, k]
             bx = 0.0
             by = 0.0
-            if k > 0:
+            if 0 < k <= nq:
                 bx = Be[pt, k - 1]
                 by = Bg[pt, k - 1]
             Fx = -fy * e + c * bx - s * by
@@ -88,8 +92,12 @@ def _segment(j, x, v, need_D, ng, Kphi, Be, Bg, f, F, g, G, ephi):
 
 
 @_internal
-def _base(x, v, props, r0, J0, rd0, D0):
-    """Set the rod's base (position, its Jacobian, rate, rate's Jacobian) at the hub angle."""
+def _base(x, v, props, nq, r0, J0, rd0, D0):
+    """Set the rod's base (position, its Jacobian, rate, rate's Jacobian) at the hub angle.
+
+    With a free hub (``n = 1 + nq + 2``) the hub's offset in the plane, the last two
+    coordinates, moves the base with it.
+    """
     n = x.size
     c = np.cos(x[0])
     s = np.sin(x[0])
@@ -107,6 +115,11 @@ def _base(x, v, props, r0, J0, rd0, D0):
     rd0[1] = bx * v[0]
     D0[0, 0] = -bx * v[0]
     D0[1, 0] = -by * v[0]
+    if n > nq + 1:
+        for a in range(2):
+            r0[a] += x[nq + 1 + a]
+            rd0[a] += v[nq + 1 + a]
+            J0[a, nq + 1 + a] = 1.0
 
 
 @_internal
@@ -139,11 +152,14 @@ def evaluate(x, v, need_D, nseg, ng, C, W, w, Kphi, Be, Bg, props, M, p, dTdx, B
     With ``need_D``: ``dT/dx`` and ``B = int rho_A J^T (d r_dot / dx)`` (n, n), the
     gyroscopic part of the step's Jacobian.
 
-    ``dT/dx``'s hub entry is 0: the kinetic energy does not depend on the hub angle.
+    ``dT/dx``'s hub-angle entry is 0 with a fixed hub (the kinetic energy does not depend on
+    the hub angle: it is left out, so that the angle's momentum is kept exactly); with a free
+    hub it is not (the hub's velocity does not turn with the angle).
     """
     n = x.size
     rhoA = props[0]
     rhoI = props[1]
+    free = n > Kphi.shape[1] + 1
     for k in range(n):
         p[k] = 0.0
         dTdx[k] = 0.0
@@ -153,11 +169,14 @@ def evaluate(x, v, need_D, nseg, ng, C, W, w, Kphi, Be, Bg, props, M, p, dTdx, B
                 B[k, li] = 0.0
     M[0, 0] = props[2]
     p[0] = props[2] * v[0]
+    for k in range(Kphi.shape[1] + 1, n):
+        M[k, k] = props[5]
+        p[k] = props[5] * v[k]
     f, F, g, G, ephi, r0, rd0, J0, D0 = _work(ng, n)
     J = np.empty((2, n))
     D = np.zeros((2, n))
     rd = np.empty(2)
-    _base(x, v, props, r0, J0, rd0, D0)
+    _base(x, v, props, Kphi.shape[1], r0, J0, rd0, D0)
     for j in range(nseg):
         _segment(j, x, v, need_D, ng, Kphi, Be, Bg, f, F, g, G, ephi)
         for i in range(ng):
@@ -184,7 +203,7 @@ def evaluate(x, v, need_D, nseg, ng, C, W, w, Kphi, Be, Bg, props, M, p, dTdx, B
             for k in range(n):
                 p[k] += wp * (rhoA * (J[0, k] * rd[0] + J[1, k] * rd[1])
                               + rhoI * ephi[i, k] * phid)
-                if need_D and k > 0:
+                if need_D and (k > 0 or free):
                     dTdx[k] += wp * rhoA * (D[0, k] * rd[0] + D[1, k] * rd[1])
                 for li in range(k, n):
                     M[k, li] += wp * (rhoA * (J[0, k] * J[0, li] + J[1, k] * J[1, li])
@@ -418,7 +437,7 @@ def points(x, v, a, seg, Cn, Kn, Ben, Bgn, nseg, ng, C, W, Kphi, Be, Bg, props):
     (n_k, 2) the axial and shear strains.
     """
     n = x.size
-    nq = n - 1
+    nq = Kphi.shape[1]
     nk = seg.size
     r = np.zeros((nk, 2))
     rd = np.zeros((nk, 2))
@@ -428,7 +447,7 @@ def points(x, v, a, seg, Cn, Kn, Ben, Bgn, nseg, ng, C, W, Kphi, Be, Bg, props):
     phidd = np.zeros(nk)
     strain = np.zeros((nk, 2))
     f, F, g, G, ephi, r0, rd0, J0, D0 = _work(ng, n)
-    _base(x, v, props, r0, J0, rd0, D0)
+    _base(x, v, props, Kphi.shape[1], r0, J0, rd0, D0)
     for j in range(nseg):
         _segment(j, x, v, True, ng, Kphi, Be, Bg, f, F, g, G, ephi)
         for kk in range(nk):
@@ -514,7 +533,7 @@ def outputs(x1, v1, a1, out_rows, nseg, ng, C, W, Kphi, Be, Bg, props):
     """
     nodes, seg, Cn, Kn, Ben, Bgn, R0, E, x_hub, axis, gp_rows, signs, c_axis = out_rows
     n = x1.size
-    nq = n - 1
+    nq = Kphi.shape[1]
     r, rd, rdd, phi, phid, phidd, _ = points(x1, v1, a1, seg, Cn, Kn, Ben, Bgn, nseg, ng, C,
                                              W, Kphi, Be, Bg, props)
     P = R0.shape[0]
@@ -541,6 +560,10 @@ def outputs(x1, v1, a1, out_rows, nseg, ng, C, W, Kphi, Be, Bg, props):
             acc = a1[0]
             for c in range(3):
                 X[0, c] = x_hub[c]
+                if n > nq + 1:
+                    X[0, c] += E[c, 0] * x1[nq + 1] + E[c, 1] * x1[nq + 2]
+                    V[0, c] = E[c, 0] * v1[nq + 1] + E[c, 1] * v1[nq + 2]
+                    Acc[0, c] = E[c, 0] * a1[nq + 1] + E[c, 1] * a1[nq + 2]
         else:
             i = nodes[kk - 1]
             ang = phi[kk - 1]

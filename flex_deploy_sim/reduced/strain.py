@@ -58,10 +58,18 @@ the hub axis), rates and accelerations of every FE node at its arc length, the s
 the FE stiffness points (their strain energy converges to ``V`` with the mesh), zero
 reactions. The end accelerations extrapolate the mean rates of this step and the last.
 
-Scope (``check_scenario``): a hub, fixed in translation, free in rotation, with one bar
-clamped to it, in the plane normal to the hub axis; loads on the hub only, moments about
-its axis (its forces do no work); a uniform section; no orbit. ``model: rigid`` keeps only
-the hub angle. Anything else raises ``ScenarioError`` with the key.
+Free hub (``hub.translation: free``): the hub's offset in the plane ``h`` joins the
+coordinates (``x = [theta, q, h]``, the rod's base ``h + R(theta) c``, the hub's mass in
+``T``); ``T`` then depends on ``theta`` (the hub's velocity does not turn with it) but not on
+``h``, and the rotation about the hub's initial centre (``theta`` shifted, ``h`` turned) is a
+linear symmetry of the discrete Lagrangian, so the scheme keeps the linear momentum and the
+angular momentum about that point exactly (``angular_momentum``, ``linear_momentum``).
+
+Scope (``check_scenario``): a hub free in rotation, fixed or free in translation, with one
+bar clamped to it, in the plane normal to the hub axis; loads on the hub only, moments about
+its axis, forces in the plane (in frame N with a free hub; they do no work on a fixed hub); a
+uniform section; no orbit. ``model: rigid`` keeps only the hub angle (and offset). Anything
+else raises ``ScenarioError`` with the key.
 """
 
 from dataclasses import dataclass
@@ -273,6 +281,12 @@ def check_scenario(scenario):
         raise ScenarioError(refusal[0], scenario.source, refusal[1])
 
 
+def _off_axis(vec, axis):
+    """Return True when ``vec`` has a part normal to the unit ``axis`` beyond ``PLANE_TOL``."""
+    off = vec - (vec @ axis) * axis
+    return np.linalg.norm(off) > PLANE_TOL * max(np.linalg.norm(vec), 1.0)
+
+
 class StrainStepper:
     """Strain-coordinate reduced integrator with the contract of ``integrators.Stepper``.
 
@@ -314,7 +328,9 @@ class StrainStepper:
         L = float(bar.length)
         self.basis = StrainBasis(L, *[int(c) for c in counts], shapes)
         self.quadrature = quad = Quadrature(L, segments, ng)
-        self.n = 1 + self.basis.n_strain
+        self.free_hub = not hub.translation_fixed
+        self.nq = self.basis.n_strain
+        self.n = 1 + self.nq + (2 if self.free_hub else 0)
         # The plane: e1 along the bar, e2 = axis x e1, in B.
         axis_B = np.asarray(model.deploy_axis_B, dtype=float)      # B's z axis here
         conn = bar.connection
@@ -343,7 +359,8 @@ class StrainStepper:
             props_rho = (rho_A_eff, rho_I_total)
         else:
             props_rho = (float(rho_A[0]), float(rho_I[0]))
-        self._props = np.array([props_rho[0], props_rho[1], I0, point @ e1, point @ e2])
+        self._props = np.array([props_rho[0], props_rho[1], I0, point @ e1, point @ e2,
+                                float(hub.mass)])
         Kphi, Bk, Be, Bg = self.basis.rows(quad.s)
         self._geo = (quad.segments, quad.ng, quad.C, quad.W, quad.w, np.ascontiguousarray(Kphi),
                      np.ascontiguousarray(Be), np.ascontiguousarray(Bg), self._props)
@@ -351,7 +368,8 @@ class StrainStepper:
         if self.basis.n_strain:
             wq = quad.w[:, None]
             EI0, EA0, kGA0 = self._section
-            K[1:, 1:] = EI0 * (Bk * wq).T @ Bk + EA0 * (Be * wq).T @ Be + kGA0 * (Bg * wq).T @ Bg
+            K[1:1 + self.nq, 1:1 + self.nq] = (EI0 * (Bk * wq).T @ Bk + EA0 * (Be * wq).T @ Be
+                                               + kGA0 * (Bg * wq).T @ Bg)
         self.K = K
         # The FE nodes: the hub (node 0) and the bar's nodes at their arc lengths; the FE
         # stiffness points (strains for the strain energy and the observers).
@@ -377,6 +395,8 @@ class StrainStepper:
         self._x_hub = np.array(model.x0[0], dtype=float)
         self._loads = sc.loads
         self._moments = np.array([float(np.asarray(ld.moment) @ axis_B) for ld in sc.loads])
+        self._E_N = np.ascontiguousarray(model.R0[0] @ self._e_B.T)     # (3, 2) plane axes in N
+        self._forces = [np.asarray(ld.force, dtype=float) @ self._E_N for ld in sc.loads]
         self._axis_B = axis_B
         self._wrench = None
         self._mean_motion = 0.0
@@ -403,18 +423,20 @@ class StrainStepper:
         b = self.basis
         name = self.model.scenario.bars[0].name
         if b.n_strain == 0:
-            return f'strain coordinates: rigid {name} (hub angle only)'
+            return (f'strain coordinates: rigid {name} (hub angle only'
+                    f'{", hub translation free" if self.free_hub else ""})')
         shapes = ('clamped-free mode curvatures' if b.shapes == 'modes'
                   else 'Legendre curvatures')
         q = self.quadrature
+        hub = ', hub translation free' if self.free_hub else ''
         return (f'strain coordinates: {name} as a planar Reissner rod on {b.n_strain} strain '
                 f'modes, {b.bending} bending ({shapes}), {b.axial} axial, {b.shear} shear '
                 f'({", ".join(b.labels())}); quadrature {q.segments} x {q.ng} points, '
-                f'{self.integrator}')
+                f'{self.integrator}{hub}')
 
     def reduced_coordinates(self, state):
         """Return the strain coordinates ``q`` (n - 1,) [-] of ``state``."""
-        return np.array(self._coordinates(state).x[1:], dtype=float)
+        return np.array(self._coordinates(state).x[1:1 + self.nq], dtype=float)
 
     def initial_state(self, inputs, t0=0.0):
         """Return the ``StrainState`` of the scenario's initial state at ``t0``."""
@@ -446,28 +468,46 @@ class StrainStepper:
     def refuse_wrench(self, wrench):
         """Return why ``wrench`` (a ``HubWrench``) cannot act here, or None.
 
-        Its torque must be along the hub axis (the model stays in the plane normal to it);
-        its force does no work on the fixed hub.
+        Its torque must be along the hub axis (the model stays in the plane normal to it).
+        Its force does no work on a fixed hub; with a free hub it must lie in the plane and
+        be given in the world frame (a force turning with the hub is not modelled).
         """
         torque = np.asarray(wrench.torque, dtype=float)
-        if wrench.frame == 'N':
-            axis = self._hub_axis_N()
-        else:
-            axis = self._axis_B
-        off = torque - (torque @ axis) * axis
-        if np.linalg.norm(off) > PLANE_TOL * max(np.linalg.norm(torque), 1.0):
-            return (f'the strain model stays in the plane normal to the hub axis '
-                    f'{np.round(axis, 12).tolist()} ({wrench.frame}): the torque '
-                    f'{torque.tolist()} N m has a component off it')
+        force = np.asarray(wrench.force, dtype=float)
+        axis = self._axis_B if wrench.frame == 'B' else self._hub_axis_N()
+        plane = (f'the strain model stays in the plane normal to the hub axis '
+                 f'{np.round(axis, 12).tolist()} ({wrench.frame})')
+        if _off_axis(torque, axis):
+            return f'{plane}: the torque {torque.tolist()} N m has a component off it'
+        if self.free_hub and np.any(force):
+            if wrench.frame == 'B':
+                return ('with a free hub translation the strain model takes the hub force in '
+                        f'the world frame only; the force {force.tolist()} N is in the hub '
+                        'frame')
+            if abs(force @ axis) > PLANE_TOL * max(np.linalg.norm(force), 1.0):
+                return f'{plane}: the force {force.tolist()} N has a component along the axis'
         return None
 
     # -- diagnostics ------------------------------------------------------------------------
     def angular_momentum(self, state):
-        """Return the angular momentum about the hub centre in N (3,) [kg m^2/s].
+        """Return the angular momentum about the hub centre's initial position in N (3,).
 
-        ``p_theta`` (hub and beam) on the hub axis.
+        [kg m^2/s]. Fixed hub: ``p_theta`` (hub and beam) on the hub axis. Free hub:
+        ``p_theta + (h x P)`` with ``P`` the linear momentum (the momenta of the hub offset
+        ``h``): the invariant of rotations about that point.
         """
-        return self._coordinates(state).p[0] * self._hub_axis_N()
+        c = self._coordinates(state)
+        H = c.p[0]
+        if self.free_hub:
+            h, P = c.x[1 + self.nq:], c.p[1 + self.nq:]
+            H += h[0] * P[1] - h[1] * P[0]
+        return H * self._hub_axis_N()
+
+    def linear_momentum(self, state):
+        """Return the linear momentum in N (3,) [kg m/s] (zero with a fixed hub)."""
+        if not self.free_hub:
+            return np.zeros(3)
+        return self._E_N @ self._coordinates(state).p[1 + self.nq:]
 
     def energy(self, state):
         """Return the mechanical energy ``T + V`` [J] of the reduced model."""
@@ -490,7 +530,8 @@ class StrainStepper:
         Kphi_L = self.basis.rows(np.array([self.basis.length]))[0][0]
         x = np.zeros(self.n)
         if self.basis.n_strain:
-            x[1:] = np.linalg.solve(self.K[1:, 1:], moment * Kphi_L)
+            x[1:1 + self.nq] = np.linalg.solve(self.K[1:1 + self.nq, 1:1 + self.nq],
+                                               moment * Kphi_L)
         rows = self._point_rows(np.array([self.basis.length]))
         zero = np.zeros(self.n)
         r = kern.points(x, zero, zero, *rows, *self._geo[:4], *self._geo[5:])[0]
@@ -510,25 +551,34 @@ class StrainStepper:
         return self._project(state)
 
     def _load(self, t):
-        """Return the moment about the hub axis [N m] at ``t`` (scenario loads and wrench)."""
-        total = 0.0
-        for ld, m in zip(self._loads, self._moments):
-            total += ld.time_function.evaluate(t)[0] * m
+        """Return the generalised load (n,) at ``t`` (scenario loads and wrench).
+
+        The moment about the hub axis [N m]; with a free hub the forces' components along
+        the plane's axes [N] (in N: the loader refuses a hub force in B with a free hub, and
+        ``refuse_wrench`` a commanded one).
+        """
+        Q = np.zeros(self.n)
+        for ld, m, f in zip(self._loads, self._moments, self._forces):
+            scale = ld.time_function.evaluate(t)[0]
+            Q[0] += scale * m
+            if self.free_hub:
+                Q[1 + self.nq:] += scale * f
         if self._wrench is not None:
-            f = self._wrench.scales(t, self._mean_motion)
-            total += f[3:6] @ self._axis_B + f[9:12] @ self._hub_axis_N()
-        return total
+            w = self._wrench.scales(t, self._mean_motion)
+            Q[0] += w[3:6] @ self._axis_B + w[9:12] @ self._hub_axis_N()
+            if self.free_hub:
+                Q[1 + self.nq:] += w[6:9] @ self._E_N
+        return Q
 
     def _step_load(self, t0, t1):
-        """Return the step's generalised load: the hub moment averaged over its ends."""
-        Q = np.zeros(self.n)
-        if self._loads or self._wrench is not None:
-            cache = self._cache
-            m0 = cache[1] if cache is not None and cache[0] == t0 else self._load(t0)
-            m1 = self._load(t1)
-            self._cache = (t1, m1)
-            Q[0] = 0.5 * (m0 + m1)
-        return Q
+        """Return the step's generalised load: the loads averaged over its ends."""
+        if not self._loads and self._wrench is None:
+            return np.zeros(self.n)
+        cache = self._cache
+        q0 = cache[1] if cache is not None and cache[0] == t0 else self._load(t0)
+        q1 = self._load(t1)
+        self._cache = (t1, q1)
+        return 0.5 * (q0 + q1)
 
     def _accelerations(self, x, v, t):
         """Return the accelerations at ``(x, v)``: ``M a = Q - K x + dT/dx - Mdot v``."""
@@ -537,9 +587,7 @@ class StrainStepper:
         p_plus = kern.generalized_inertia(x + eps * v, v, *self._geo)[1]
         p_minus = kern.generalized_inertia(x - eps * v, v, *self._geo)[1]
         Mdot_v = (p_plus - p_minus) / (2 * eps) if np.any(v) else np.zeros(self.n)
-        Q = np.zeros(self.n)
-        Q[0] = self._load(t)
-        return np.linalg.solve(M, Q - self.K @ x + dT - Mdot_v)
+        return np.linalg.solve(M, self._load(t) - self.K @ x + dT - Mdot_v)
 
     def _try(self, s0, dt):
         """One attempt of a step of ``dt``: ``(state or None, iterations, history, reason)``."""
@@ -623,30 +671,35 @@ class StrainStepper:
             return np.concatenate([((r - target_r) * wt[:, None]).ravel(),
                                    (phi - target_phi) * wt * L])
 
+        def jacobian(x, columns):
+            out = np.empty((2 * nodes.size + nodes.size, len(columns)))
+            for col, k in enumerate(columns):
+                d = np.zeros(n)
+                d[k] = 1e-6
+                out[:, col] = (residual(x + d) - residual(x - d)) / 2e-6
+            return out
+
+        nq = self.nq
+        strains = list(range(1, 1 + nq))
+        rigid = [0] + list(range(1 + nq, n))
         x = np.zeros(n)
         x[0] = theta
-        Jac = None
-        if self.basis.n_strain:
-            for _ in range(12):
-                f0 = residual(x)
-                Jac = np.empty((f0.size, n - 1))
-                for k in range(1, n):
-                    d = np.zeros(n)
-                    d[k] = 1e-6
-                    Jac[:, k - 1] = (residual(x + d) - residual(x - d)) / 2e-6
-                dq = np.linalg.lstsq(Jac, -f0, rcond=None)[0]
-                x[1:] += dq
-                if np.max(np.abs(dq)) < 1e-13:
-                    break
         v = np.zeros(n)
         v[0] = theta_dot
-        if self.basis.n_strain:
-            # The rates: J_q qd = target - J_theta theta_dot, with the fit's Jacobian.
-            d = np.zeros(n)
-            d[0] = 1e-6
-            J_theta = (residual(x + d) - residual(x - d)) / 2e-6
+        if self.free_hub:
+            x[1 + nq:] = (np.asarray(state.x)[0] - self._x_hub) @ E
+            v[1 + nq:] = np.asarray(state.v)[0] @ E
+        if nq:
+            for _ in range(12):
+                Jac = jacobian(x, strains)
+                dq = np.linalg.lstsq(Jac, -residual(x), rcond=None)[0]
+                x[1:1 + nq] += dq
+                if np.max(np.abs(dq)) < 1e-13:
+                    break
+            # The rates: J_q qd = target - J_rigid (theta_dot, h_dot), the fit's Jacobians.
             rhs = np.concatenate([(target_rd * wt[:, None]).ravel(), target_phid * wt * L])
-            v[1:] = np.linalg.lstsq(Jac, rhs - J_theta * theta_dot, rcond=None)[0]
+            rhs -= jacobian(x, rigid) @ v[rigid]
+            v[1:1 + nq] = np.linalg.lstsq(jacobian(x, strains), rhs, rcond=None)[0]
         p = kern.mass_matrix(x, *self._geo) @ v
         a = self._accelerations(x, v, state.t)
         return StrainCoordinates(x, v, p, a, a, float(state.t))

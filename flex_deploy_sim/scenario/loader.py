@@ -1316,9 +1316,6 @@ def _strain_refusal(scenario, head):
     hub = scenario.hub
     axis = np.array([0.0, 0.0, 1.0])        # the hub angle's axis without hinges: B's z axis
     plane = f'{head} models the plane normal to the hub axis {axis.tolist()}'
-    if not hub.translation_fixed:
-        return (f"{head} needs hub.translation: fixed (the rod's base turns about the hub "
-                f'centre, fixed in N); got free', 'hub.translation')
     if _off(hub.initial_rate_B, axis) > PLANE_TOL:
         return (f'{plane}: hub.initial_rate {np.asarray(hub.initial_rate_B).tolist()} rad/s '
                 f'must be along it', 'hub.initial_rate')
@@ -1342,6 +1339,15 @@ def _strain_refusal(scenario, head):
             return (f'{head} takes hub moments about the hub axis {axis.tolist()} only; '
                     f'loads[{i}].moment is {np.asarray(ld.moment).tolist()} N m',
                     f'loads[{i}].moment')
+        force = np.asarray(ld.force, dtype=float)
+        if not hub.translation_fixed and np.any(force):
+            if ld.frame != 'N':
+                return (f'{head} with hub.translation: free takes hub forces in frame N only '
+                        f'(a force turning with the hub is not modelled); loads[{i}].frame is '
+                        f'{ld.frame!r}', f'loads[{i}].frame')
+            if abs(force @ axis) > PLANE_TOL * max(np.linalg.norm(force), 1.0):
+                return (f'{plane}: loads[{i}].force {force.tolist()} N must lie in it',
+                        f'loads[{i}].force')
     return None
 
 
@@ -1356,9 +1362,9 @@ def reduced_refusal(scenario, method):
     its basis leaves out, 200 times the full model's on ``case1_2bar_L1_iratio5``). The
     floating model needs the hub (its frame is the hub frame); the projected model's
     ``frame: body`` turns about the hub, so it needs one too. The strain model is planar
-    (``_strain_refusal``): the hub fixed in translation, the bar, its section, the initial
-    rate and the loads' moments in or about the plane normal to the hub axis, loads on the
-    hub only.
+    (``_strain_refusal``): the bar, its section, the initial rate and the loads' moments in or
+    about the plane normal to the hub axis, loads on the hub only (with a free hub, its
+    forces in frame N and in the plane).
     """
     head = f'reduced.method: {method}'
     hub = scenario.hub
