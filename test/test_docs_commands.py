@@ -70,8 +70,8 @@ def test_the_tutorial_runs_as_written(tmp_path):
         out += _run(body, tmp_path)
     t = tmp_path / 'tutorial'
     for name in ('boom.csv', 'boom.mcap', 'boom.png', 'boom.gif', 'boom_fast.png',
-                 'sweep/summary.md', 'wings/wings.md', 'deploy.mcap', 'resim.mcap',
-                 'resim.png'):
+                 'sweep/summary.md', 'wings/wings.md', 'part1_strain.csv', 'deploy.mcap',
+                 'resim.mcap', 'resim.png'):
         assert (t / name).stat().st_size > 0, name
     assert '3 runs, 3 ok, 0 failed' in (t / 'sweep' / 'summary.md').read_text()
     # The commanded hinge reached 1 rad (the summary of the recording says so).
