@@ -221,7 +221,7 @@ def evaluate(x, v, need_D, nseg, ng, C, W, w, Kphi, Be, Bg, props, M, p, dTdx, B
 def _lu_solve(A, b, out):
     """Write ``A^-1 b`` into ``out`` by Gaussian elimination with partial pivoting.
 
-    ``A`` is overwritten; False if it is singular.
+    ``A`` is overwritten (``b`` is not); False if it is singular.
     """
     n = b.size
     y = b.copy()
@@ -252,39 +252,6 @@ def _lu_solve(A, b, out):
         for k in range(i + 1, n):
             acc -= A[i, k] * out[k]
         out[i] = acc / A[i, i]
-    return True
-
-
-@_internal
-def _cholesky_solve(A, b, out):
-    """Write ``A^-1 b`` into ``out`` by Cholesky (``A`` overwritten).
-
-    False if ``A`` is not positive definite.
-    """
-    n = b.size
-    for j in range(n):
-        d = A[j, j]
-        for k in range(j):
-            d -= A[j, k] * A[j, k]
-        if not d > 0.0:
-            return False
-        d = np.sqrt(d)
-        A[j, j] = d
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s / d
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= A[i, k] * out[k]
-        out[i] = s / A[i, i]
-    for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= A[k, i] * out[k]
-        out[i] = s / A[i, i]
     return True
 
 
@@ -391,31 +358,6 @@ def step(x0, p0, guesses, dt, weights, Qs, K, rtol, floor, max_iterations, nseg,
 
 
 @_compile
-def velocity(x, p, nseg, ng, C, W, w, Kphi, Be, Bg, props):
-    """Return the rates ``v = M(x)^-1 p`` (n,) (None if ``M`` is not positive definite)."""
-    n = x.size
-    M = np.empty((n, n))
-    pp = np.empty(n)
-    dT = np.empty(n)
-    zero = np.zeros(n)
-    evaluate(x, zero, False, nseg, ng, C, W, w, Kphi, Be, Bg, props, M, pp, dT, M)
-    v = np.empty(n)
-    ok = _cholesky_solve(M, p.copy(), v)
-    return ok, v
-
-
-@_compile
-def mass_matrix(x, nseg, ng, C, W, w, Kphi, Be, Bg, props):
-    """Return the mass matrix ``M(x)`` (n, n)."""
-    n = x.size
-    M = np.empty((n, n))
-    pp = np.empty(n)
-    dT = np.empty(n)
-    evaluate(x, np.zeros(n), False, nseg, ng, C, W, w, Kphi, Be, Bg, props, M, pp, dT, M)
-    return M
-
-
-@_compile
 def generalized_inertia(x, v, nseg, ng, C, W, w, Kphi, Be, Bg, props):
     """Return ``(M, p, dT/dx)`` at ``(x, v)`` (for the accelerations)."""
     n = x.size
@@ -506,7 +448,7 @@ def finish(x1, p1, v0, a_mid_prev, dt, gap, out_rows, nseg, ng, C, W, w, Kphi, B
     zero = np.zeros(n)
     evaluate(x1, zero, False, nseg, ng, C, W, w, Kphi, Be, Bg, props, M, pp, dT, M)
     v1 = np.empty(n)
-    ok = _cholesky_solve(M, p1.copy(), v1)
+    ok = _lu_solve(M, p1, v1)
     a_mid = np.empty(n)
     a1 = np.empty(n)
     for k in range(n):

@@ -83,8 +83,8 @@ from flex_deploy_sim.fem import beam
 from flex_deploy_sim.fem.rotations import log_so3
 from flex_deploy_sim.reduced import _strain_kernels as kern
 from flex_deploy_sim.reduced.stepping import step_with_cuts
-from flex_deploy_sim.scenario.loader import (DEFAULT_STRAIN_MODES, PLANE_TOL, reduced_refusal,
-                                             section_axis_along)
+from flex_deploy_sim.scenario.loader import (along_axis, DEFAULT_STRAIN_MODES, off_axis,
+                                             PLANE_TOL, reduced_refusal, section_axis_along)
 from flex_deploy_sim.solver import integrators
 from flex_deploy_sim.solver.integrators import State
 
@@ -92,7 +92,7 @@ RTOL = 1e-12
 """Newton tolerance: the residual's largest entry relative to the largest momentum."""
 
 REASONS = ('', 'no convergence in {} iterations', 'non-finite residual',
-           'iteration matrix not positive definite')
+           'singular iteration or mass matrix')
 
 HEAD = 'reduced.method: strain'
 
@@ -279,12 +279,6 @@ def check_scenario(scenario):
     refusal = reduced_refusal(scenario, 'strain')
     if refusal is not None:
         raise ScenarioError(refusal[0], scenario.source, refusal[1])
-
-
-def _off_axis(vec, axis):
-    """Return True when ``vec`` has a part normal to the unit ``axis`` beyond ``PLANE_TOL``."""
-    off = vec - (vec @ axis) * axis
-    return np.linalg.norm(off) > PLANE_TOL * max(np.linalg.norm(vec), 1.0)
 
 
 class StrainStepper:
@@ -477,14 +471,14 @@ class StrainStepper:
         axis = self._axis_B if wrench.frame == 'B' else self._hub_axis_N()
         plane = (f'the strain model stays in the plane normal to the hub axis '
                  f'{np.round(axis, 12).tolist()} ({wrench.frame})')
-        if _off_axis(torque, axis):
+        if off_axis(torque, axis) > PLANE_TOL:
             return f'{plane}: the torque {torque.tolist()} N m has a component off it'
         if self.free_hub and np.any(force):
             if wrench.frame == 'B':
                 return ('with a free hub translation the strain model takes the hub force in '
                         f'the world frame only; the force {force.tolist()} N is in the hub '
                         'frame')
-            if abs(force @ axis) > PLANE_TOL * max(np.linalg.norm(force), 1.0):
+            if along_axis(force, axis) > PLANE_TOL:
                 return f'{plane}: the force {force.tolist()} N has a component along the axis'
         return None
 
@@ -513,13 +507,6 @@ class StrainStepper:
         """Return the mechanical energy ``T + V`` [J] of the reduced model."""
         c = self._coordinates(state)
         return float(0.5 * c.v @ c.p + 0.5 * c.x @ self.K @ c.x)
-
-    def tip_position_B0(self, state):
-        """Return the tip's position in the plane (2,) [m] (in the hub's initial frame)."""
-        c = self._coordinates(state)
-        rows = self._point_rows(np.array([self.basis.length]))
-        r = kern.points(c.x, c.v, c.a, *rows, *self._geo[:4], *self._geo[5:])[0]
-        return r[0]
 
     def static_tip_moment(self, moment):
         """Return ``(x, tip)``: the static equilibrium under a tip moment [N m] about the axis.
@@ -700,6 +687,6 @@ class StrainStepper:
             rhs = np.concatenate([(target_rd * wt[:, None]).ravel(), target_phid * wt * L])
             rhs -= jacobian(x, rigid) @ v[rigid]
             v[1:1 + nq] = np.linalg.lstsq(jacobian(x, strains), rhs, rcond=None)[0]
-        p = kern.mass_matrix(x, *self._geo) @ v
+        p = kern.generalized_inertia(x, v, *self._geo)[1]
         a = self._accelerations(x, v, state.t)
         return StrainCoordinates(x, v, p, a, a, float(state.t))

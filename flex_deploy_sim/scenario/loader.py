@@ -1305,10 +1305,16 @@ def section_axis_along(dcm_BS, axis_B):
     return None
 
 
-def _off(vec, axis):
+def off_axis(vec, axis):
     """Return the size of ``vec``'s part normal to the unit ``axis``, relative (at least 1)."""
     vec = np.asarray(vec, dtype=float)
     return np.linalg.norm(vec - (vec @ axis) * axis) / max(np.linalg.norm(vec), 1.0)
+
+
+def along_axis(vec, axis):
+    """Return the size of ``vec``'s part along the unit ``axis``, relative (at least 1)."""
+    vec = np.asarray(vec, dtype=float)
+    return abs(vec @ axis) / max(np.linalg.norm(vec), 1.0)
 
 
 def _strain_refusal(scenario, head):
@@ -1316,7 +1322,7 @@ def _strain_refusal(scenario, head):
     hub = scenario.hub
     axis = np.array([0.0, 0.0, 1.0])        # the hub angle's axis without hinges: B's z axis
     plane = f'{head} models the plane normal to the hub axis {axis.tolist()}'
-    if _off(hub.initial_rate_B, axis) > PLANE_TOL:
+    if off_axis(hub.initial_rate_B, axis) > PLANE_TOL:
         return (f'{plane}: hub.initial_rate {np.asarray(hub.initial_rate_B).tolist()} rad/s '
                 f'must be along it', 'hub.initial_rate')
     conn = scenario.bars[0].connection
@@ -1325,7 +1331,7 @@ def _strain_refusal(scenario, head):
         return (f'{plane}: bars[0].connection.direction {e1.tolist()} must lie in it',
                 'bars[0].connection.direction')
     point = np.asarray(conn.point_B, dtype=float)
-    if abs(point @ axis) > PLANE_TOL * max(np.linalg.norm(point), 1.0):
+    if along_axis(point, axis) > PLANE_TOL:
         return (f'{plane} through the hub centre: bars[0].connection.point {point.tolist()} m '
                 f'must lie in it', 'bars[0].connection.point')
     if section_axis_along(conn.dcm_BS, axis) is None:
@@ -1335,7 +1341,7 @@ def _strain_refusal(scenario, head):
         if ld.target != 'hub':
             return (f'{head} takes loads on the hub only (moments about its axis); '
                     f'loads[{i}].target is {ld.target!r} (valid: hub)', f'loads[{i}].target')
-        if _off(ld.moment, axis) > PLANE_TOL:
+        if off_axis(ld.moment, axis) > PLANE_TOL:
             return (f'{head} takes hub moments about the hub axis {axis.tolist()} only; '
                     f'loads[{i}].moment is {np.asarray(ld.moment).tolist()} N m',
                     f'loads[{i}].moment')
@@ -1345,7 +1351,7 @@ def _strain_refusal(scenario, head):
                 return (f'{head} with hub.translation: free takes hub forces in frame N only '
                         f'(a force turning with the hub is not modelled); loads[{i}].frame is '
                         f'{ld.frame!r}', f'loads[{i}].frame')
-            if abs(force @ axis) > PLANE_TOL * max(np.linalg.norm(force), 1.0):
+            if along_axis(force, axis) > PLANE_TOL:
                 return (f'{plane}: loads[{i}].force {force.tolist()} N must lie in it',
                         f'loads[{i}].force')
     return None
