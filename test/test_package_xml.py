@@ -36,7 +36,7 @@ ROS_PACKAGES = {'ament_flake8', 'rclpy', 'builtin_interfaces', 'rcl_interfaces',
                 'sensor_msgs', 'nav_msgs', 'trajectory_msgs', 'visualization_msgs',
                 'diagnostic_msgs', 'rosgraph_msgs', 'std_srvs', 'ament_index_python',
                 'launch', 'launch_ros', 'tf2_msgs'}
-LOCAL = {'flex_deploy_sim', 'references', 'ros_harness', 'domains', 'fault_harness',
+LOCAL = {'flex_deploy_sim', 'references', 'ros_harness', 'domains', 'dev', 'fault_harness',
          'test_package', 'recording_samples', 'test_node',
          'conftest'}
 

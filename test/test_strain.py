@@ -332,3 +332,15 @@ def test_a_free_hub_keeps_both_momenta_and_takes_the_impulse_of_a_force():
         pushed.advance()
     np.testing.assert_allclose(pushed.stepper.linear_momentum(pushed.state),
                                np.array([300.0, -200.0, 0.0]) * pushed.t, rtol=1e-11)
+
+
+def test_the_batch_summary_names_the_reduced_method_and_its_basis(capsys):
+    """``simulate``'s end-of-run text: the reduced method instead of the unused scheme."""
+    from flex_deploy_sim.studies.cli import main
+    assert main(['simulate', SCENARIO, '--set', 'reduced.method=strain', '--set',
+                 'duration=0.05']) == 0
+    text = capsys.readouterr()
+    text = text.out + text.err
+    assert '(elastic, reduced.method strain, dt = 0.01 s)' in text
+    assert 'strain coordinates: beam as a planar Reissner rod on 12 strain modes' in text
+    assert 'trapezoidal' not in text
